@@ -4,8 +4,8 @@
 
 use gearfault::gearbox::{Gearbox, SensorPath};
 use gearfault::model::synthesis::{
-    housing_transmissibility, MeshForceSeries, NoiseSpec, Provenance, ShaftLine, SynthesisError,
-    SynthesisOptions, Synthesiser,
+    housing_transmissibility, ForceIncrement, MeshForceSeries, NoiseSpec, Provenance, ShaftLine,
+    SynthesisError, SynthesisOptions, Synthesiser,
 };
 use gearfault::recording::Recording;
 use std::f64::consts::PI;
@@ -418,5 +418,86 @@ fn bad_inputs_give_typed_errors() {
             name: "shaft line freq_hz",
             ..
         })
+    ));
+}
+
+/// Linearity check of [`Synthesiser::increment_axes`]: a run of the base
+/// series plus sparse increments minus a run of the base alone. Tolerance:
+/// the ring-out is cut at 1e-8 of the increment and the increment's mean
+/// enters through the DC gain, exact to the 1e-4 settle residual of that
+/// mean (here below 1e-3 N): 1e-7 of the 1 N increments.
+#[test]
+fn sparse_increment_equals_difference_of_full_runs() {
+    const INCREMENT_TOLERANCE: f64 = 1e-7;
+    let base = tone(0, 14.6, 6.0, 0.0);
+    let n = base.stage_forces_n[0].len();
+    let options = SynthesisOptions {
+        output_rate_hz: Some(512.0),
+        ..quiet()
+    };
+    let synth = Synthesiser::new(&sensor(), &options, FINE_RATE_HZ).unwrap();
+    let provenance = Provenance {
+        description: "increment".into(),
+        metadata: Vec::new(),
+    };
+    // Stretches: inside the fade-in, mid-record, and running into the end.
+    let stretch = |start: usize, len: usize, stage: usize, f_hz: f64| {
+        let mut stage_forces_n = vec![vec![0.0; len]; 2];
+        for (j, v) in stage_forces_n[stage].iter_mut().enumerate() {
+            let t = j as f64 / FINE_RATE_HZ;
+            *v = (2.0 * PI * f_hz * t).sin() * (-(t / 0.01)).exp() + 0.3;
+        }
+        ForceIncrement {
+            start_sample: start,
+            stage_forces_n,
+        }
+    };
+    let increments = vec![
+        stretch(10, 400, 1, 300.0),
+        stretch(n / 3, 3000, 0, 60.0),
+        stretch(n / 3 + 5000, 2500, 1, 120.0),
+        stretch(n - 1200, 1200, 0, 40.0),
+    ];
+    let mut changed = base.clone();
+    for inc in &increments {
+        for (stage, f) in inc.stage_forces_n.iter().enumerate() {
+            for (j, v) in f.iter().enumerate() {
+                changed.stage_forces_n[stage][inc.start_sample + j] += v;
+            }
+        }
+    }
+    let a = synth.run(&base, &provenance).unwrap();
+    let b = synth.run(&changed, &provenance).unwrap();
+    let inc = synth.increment_axes(n, &increments).unwrap();
+    let mut largest = 0.0f64;
+    for (axis, d) in inc.iter().enumerate() {
+        assert_eq!(d.len(), a.channels[axis].samples.len());
+        let (before, after) = (&a.channels[axis].samples, &b.channels[axis].samples);
+        for ((d, x), y) in d.iter().zip(before).zip(after) {
+            largest = largest.max((d - (y - x)).abs());
+        }
+    }
+    let scale = inc.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+    assert!(scale > 1e-3, "the increments must show: {scale}");
+    assert!(
+        largest <= INCREMENT_TOLERANCE * scale.max(1.0),
+        "largest difference {largest:e} (scale {scale:e})"
+    );
+    // Bad stretches are typed errors.
+    let too_long = ForceIncrement {
+        start_sample: n - 10,
+        stage_forces_n: vec![vec![0.0; 20]; 2],
+    };
+    assert!(matches!(
+        synth.increment_axes(n, &[too_long]),
+        Err(SynthesisError::UnequalLengths { .. })
+    ));
+    let one_stage = ForceIncrement {
+        start_sample: 0,
+        stage_forces_n: vec![vec![0.0; 20]],
+    };
+    assert!(matches!(
+        synth.increment_axes(n, &[one_stage]),
+        Err(SynthesisError::StageCountMismatch { .. })
     ));
 }

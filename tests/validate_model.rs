@@ -280,7 +280,20 @@ fn nrel_gearbox_has_no_model() {
 fn periodic_tiling_equals_full_simulation() {
     let gb = Gearbox::seed_bench();
     let params = ModelParams::from_gearbox(&gb).unwrap();
-    for fault in [None, Some(ToothFault::new(3, 0.4))] {
+    // Healthy only: a faulty model takes the full run (the pulse edges
+    // must not be tiled, see `steady_forces`); its steady state is built
+    // on this orbit and checked in tests/validate_windowed.rs.
+    let faulty = GearModel::new(
+        params.clone(),
+        Speed::InputRpm(35.0),
+        Some(ToothFault::new(3, 0.4)),
+    )
+    .unwrap();
+    let n = 1024;
+    let (mut f12, mut f34) = (vec![0.0; n], vec![0.0; n]);
+    let s = steady_forces(&faulty, 1.0 / FORCE_RATE_HZ, n, &mut f12, &mut f34, true).unwrap();
+    assert!(!s.periodic, "a faulty model is not tiled: {s:?}");
+    for fault in [None] {
         let model = GearModel::new(params.clone(), Speed::InputRpm(35.0), fault).unwrap();
         let dt = 1.0 / FORCE_RATE_HZ;
         let n = (12.0 * FORCE_RATE_HZ) as usize;

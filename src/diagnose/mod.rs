@@ -25,6 +25,7 @@ pub mod regime;
 pub mod synthetic;
 pub mod validate;
 pub mod verdict;
+pub mod windowed;
 
 use crate::gearbox::{Gearbox, ShaftRate};
 use crate::recording::Recording;

@@ -5,6 +5,7 @@
 //! and reduced to a feature vector. Cached in [`ModelCache`].
 
 use super::regime::{steady_forces, SteadyState};
+use super::windowed::{windowed_fault, HealthyOrbit};
 use super::{diagnose_with, DiagnoseOptions, Diagnosis};
 use crate::gearbox::Gearbox;
 use crate::model::synthesis::{
@@ -74,6 +75,9 @@ pub struct CleanSimulation {
     pub steady: SteadyState,
     /// Times of the fault pulses (broken tooth in mesh) from the recording start, s.
     pub pulse_times_s: Vec<f64>,
+    /// Healthy periodic runs: the force series [F12, F34] at the force rate
+    /// from the end of the transient, N, for [`simulate_faulty_on`].
+    pub healthy_forces: Option<Arc<[Vec<f64>; 2]>>,
 }
 
 /// A simulated class: hypothesis, features per noise seed, an example.
@@ -222,17 +226,24 @@ pub struct OperatingPoint {
     pub key: String,
 }
 
-/// The noise-free simulation of `hyp` at `op`.
-///
-/// # Errors
-/// A message when the model, the integration or the synthesis fails.
-pub fn simulate_clean(
+/// The model, synthesiser and series length of one hypothesis at `op`.
+struct SimulationPlan {
+    model: GearModel,
+    synth: Synthesiser,
+    /// Force rate, Hz.
+    force_rate_hz: f64,
+    /// Force samples for `op.samples` output samples.
+    n_in: usize,
+    /// Modelled sensor axes (the rest of the recording's channels repeat them).
+    n_axes: usize,
+}
+
+fn plan(
     gearbox: &Gearbox,
     op: &OperatingPoint,
     hyp: Hypothesis,
     variant: usize,
-    allow_periodic: bool,
-) -> Result<CleanSimulation, String> {
+) -> Result<SimulationPlan, String> {
     let fault = hyp.gear.map(|g| ToothFault {
         gear: g,
         degree: hyp.degree,
@@ -248,7 +259,7 @@ pub fn simulate_clean(
     sensor.axes = op.channels[..n_axes].to_vec();
     let fs = op.sample_rate_hz;
     let factor = ((MIN_FORCE_RATE_HZ / fs).ceil() as usize).max(MIN_DECIMATION);
-    let force_rate = fs * factor as f64;
+    let force_rate_hz = fs * factor as f64;
     let synth = Synthesiser::new(
         &sensor,
         &SynthesisOptions {
@@ -256,63 +267,175 @@ pub fn simulate_clean(
             noise: NoiseSpec::Off,
             ..SynthesisOptions::default()
         },
-        force_rate,
+        force_rate_hz,
     )
     .map_err(|e| e.to_string())?;
     let n_in = synth.input_len_for(op.samples);
-    let mut f12 = vec![0.0; n_in];
-    let mut f34 = vec![0.0; n_in];
-    let steady = steady_forces(
-        &model,
-        1.0 / force_rate,
+    Ok(SimulationPlan {
+        model,
+        synth,
+        force_rate_hz,
         n_in,
+        n_axes,
+    })
+}
+
+impl SimulationPlan {
+    /// Fits `rec` (the synthesiser's axes) to the recording's channels and
+    /// length, and lists the fault pulses inside it.
+    fn finish(
+        &self,
+        op: &OperatingPoint,
+        hyp: Hypothesis,
+        mut rec: Recording,
+        steady: SteadyState,
+        healthy_forces: Option<Arc<[Vec<f64>; 2]>>,
+    ) -> CleanSimulation {
+        for c in &mut rec.channels {
+            c.samples.resize(op.samples, 0.0);
+        }
+        for i in self.n_axes..op.channels.len() {
+            let mut c = rec.channels[i % self.n_axes].clone();
+            c.name = op.channels[i].clone();
+            rec.channels.push(c);
+        }
+        let start_s = steady.transient_s + self.synth.lead_in_s();
+        let end_s = start_s + op.samples as f64 / op.sample_rate_hz;
+        let pulse_times_s = self
+            .model
+            .fault_pulse()
+            .map(|p| {
+                let k0 = ((start_s - p.start) / p.period).ceil().max(0.0) as u64;
+                (k0..)
+                    .map(|k| p.start + k as f64 * p.period)
+                    .take_while(|t| *t < end_s)
+                    .map(|t| t - start_s)
+                    .collect()
+            })
+            .unwrap_or_default();
+        CleanSimulation {
+            hypothesis: hyp,
+            recording: Arc::new(rec),
+            steady,
+            pulse_times_s,
+            healthy_forces,
+        }
+    }
+}
+
+fn description(hyp: Hypothesis, op: &OperatingPoint) -> Provenance {
+    Provenance {
+        description: format!("{} at {:.4} r/min", hyp.label(), op.speed_rpm),
+        metadata: Vec::new(),
+    }
+}
+
+/// The noise-free simulation of `hyp` at `op`: a transient, then the
+/// steady state by the periodic shortcut when `allow_periodic` (else, or
+/// when the response does not repeat, a full simulation), synthesised like
+/// the recording. A healthy periodic result keeps its force series for
+/// [`simulate_faulty_on`].
+///
+/// # Errors
+/// A message when the model, the integration or the synthesis fails.
+pub fn simulate_clean(
+    gearbox: &Gearbox,
+    op: &OperatingPoint,
+    hyp: Hypothesis,
+    variant: usize,
+    allow_periodic: bool,
+) -> Result<CleanSimulation, String> {
+    let plan = plan(gearbox, op, hyp, variant)?;
+    let mut f12 = vec![0.0; plan.n_in];
+    let mut f34 = vec![0.0; plan.n_in];
+    let steady = steady_forces(
+        &plan.model,
+        1.0 / plan.force_rate_hz,
+        plan.n_in,
         &mut f12,
         &mut f34,
         allow_periodic,
     )
     .map_err(|e| e.to_string())?;
     let forces = MeshForceSeries {
-        sample_rate_hz: force_rate,
+        sample_rate_hz: plan.force_rate_hz,
         start_time_s: steady.transient_s,
         stage_forces_n: vec![f12, f34],
     };
-    let mut rec = synth
-        .run(
-            &forces,
-            &Provenance {
-                description: format!("{} at {:.4} r/min", hyp.label(), op.speed_rpm),
-                metadata: Vec::new(),
-            },
-        )
+    let rec = plan
+        .synth
+        .run(&forces, &description(hyp, op))
         .map_err(|e| e.to_string())?;
-    // Map further recording channels onto the modelled axes.
-    for c in &mut rec.channels {
-        c.samples.resize(op.samples, 0.0);
+    let keep = hyp.gear.is_none() && steady.periodic;
+    let healthy_forces = keep.then(|| {
+        let mut f = forces.stage_forces_n.into_iter();
+        Arc::new([f.next().unwrap_or_default(), f.next().unwrap_or_default()])
+    });
+    Ok(plan.finish(op, hyp, rec, steady, healthy_forces))
+}
+
+/// The noise-free simulation of the fault `hyp` built on the periodic
+/// healthy simulation `healthy` at the same `op`
+/// ([`crate::diagnose::windowed`]): the healthy recording plus the
+/// synthesised response to each pulse's window. `Ok(None)` when `healthy`
+/// kept no force series (not periodic) or a window does not settle back
+/// onto the healthy orbit; then use [`simulate_clean`].
+///
+/// # Errors
+/// A message when the model, the integration or the synthesis fails.
+pub fn simulate_faulty_on(
+    healthy: &CleanSimulation,
+    gearbox: &Gearbox,
+    op: &OperatingPoint,
+    hyp: Hypothesis,
+    variant: usize,
+) -> Result<Option<CleanSimulation>, String> {
+    let Some(forces) = &healthy.healthy_forces else {
+        return Ok(None);
+    };
+    if hyp.gear.is_none() {
+        return Ok(Some(healthy.clone()));
     }
-    for i in n_axes..op.channels.len() {
-        let mut c = rec.channels[i % n_axes].clone();
-        c.name = op.channels[i].clone();
-        rec.channels.push(c);
+    let plan = plan(gearbox, op, hyp, variant)?;
+    let healthy_model = GearModel::new(op.params.clone(), Speed::InputRpm(op.speed_rpm), None)
+        .map_err(|e| e.to_string())?;
+    if forces[0].len() != plan.n_in {
+        return Ok(None);
     }
-    let start_s = steady.transient_s + synth.lead_in_s();
-    let end_s = start_s + op.samples as f64 / fs;
-    let pulse_times_s = model
-        .fault_pulse()
-        .map(|p| {
-            let k0 = ((start_s - p.start) / p.period).ceil().max(0.0) as u64;
-            (k0..)
-                .map(|k| p.start + k as f64 * p.period)
-                .take_while(|t| *t < end_s)
-                .map(|t| t - start_s)
-                .collect()
-        })
-        .unwrap_or_default();
-    Ok(CleanSimulation {
-        hypothesis: hyp,
-        recording: Arc::new(rec),
-        steady,
-        pulse_times_s,
-    })
+    let orbit = HealthyOrbit {
+        model: &healthy_model,
+        start_s: healthy.steady.transient_s,
+        start_state: healthy.steady.start_state,
+        period_s: healthy.steady.forcing_period_s,
+        step_s: 1.0 / plan.force_rate_hz,
+        stage_forces_n: [&forces[0], &forces[1]],
+    };
+    let Some(w) = windowed_fault(&plan.model, &orbit).map_err(|e| e.to_string())? else {
+        return Ok(None);
+    };
+    let increments = plan
+        .synth
+        .increment_axes(plan.n_in, &w.increments)
+        .map_err(|e| e.to_string())?;
+    let mut rec = (*healthy.recording).clone();
+    rec.channels.truncate(plan.n_axes);
+    for (c, inc) in rec.channels.iter_mut().zip(&increments) {
+        c.samples.iter_mut().zip(inc).for_each(|(v, d)| *v += d);
+    }
+    rec.source = format!("simulated: {}", description(hyp, op).description);
+    let forcing_period_s = plan.model.forcing_period_s();
+    let steady = SteadyState {
+        periodic: true,
+        forcing_period_s,
+        transient_s: healthy.steady.transient_s,
+        return_distance: healthy.steady.return_distance,
+        // The windows differ from strobe to strobe over the forcing period.
+        strobe_points: Some((forcing_period_s / plan.model.mesh_period_s(1)).round() as usize),
+        steps: w.steps,
+        start_state: healthy.steady.start_state,
+        fault_window_s: Some(w.window_s),
+    };
+    Ok(Some(plan.finish(op, hyp, rec, steady, None)))
 }
 
 /// `clean` plus white Gaussian noise of `noise_rms[c]` on channel `c`, from `seed`.
@@ -395,22 +518,31 @@ pub fn features(d: &Diagnosis) -> Vec<(String, f64)> {
     out
 }
 
-/// Distinct phases of a fault pulse on `gear` relative to the other
-/// stage's mesh, over whole mesh periods of the faulty stage: with
-/// `T1 = Z3 u` and `T2 = Z2 u`, a stage-2 fault shifted by `k T2` moves
-/// the stage-1 phase by `k Z2 mod Z3` units: `Z3 / gcd(Z2, Z3)` values
-/// (3 on the seed bench); a stage-1 fault `Z2 / gcd` (4). Healthy: 1.
+/// Records that differ in the fault pulse's phase relative to the other
+/// stage's mesh, over whole mesh periods of the faulty stage. In units
+/// `u = T1 / Z3` (`T1 = Z3 u`, `T2 = Z2 u`) the healthy orbit repeats
+/// after `L = lcm(Z2, Z3)`; shifting a fault on gear `g` of a stage with
+/// mesh period `T = m u` by `k T` gives `L / m` pulse phases on that orbit,
+/// and one record already visits `L / gcd(Z_g m, L)` of them (the pulse
+/// repeats every `Z_g m`). So `gcd(Z_g m, L) / m` records are distinct: on
+/// the seed bench 1 for gear 1 (25 teeth: consecutive pulses cycle through
+/// all 4 phases), 4 for gear 2, 3 for gears 3 and 4. Healthy: 1.
 pub fn phase_variants(params: &ModelParams, gear: Option<u32>) -> usize {
     let Some(g) = gear else { return 1 };
-    let z2 = params.teeth[1] as u64;
-    let z3 = params.teeth[2] as u64;
-    let mut a = z2;
-    let mut b = z3;
-    while b != 0 {
-        (a, b) = (b, a % b);
-    }
-    let stage2 = params.gear_numbers[2..].contains(&g);
-    (if stage2 { z3 / a } else { z2 / a }) as usize
+    let gcd = |mut a: u64, mut b: u64| {
+        while b != 0 {
+            (a, b) = (b, a % b);
+        }
+        a
+    };
+    let z = params.teeth.map(u64::from);
+    let cycle = z[1] / gcd(z[1], z[2]) * z[2];
+    let Some(index) = params.gear_numbers.iter().position(|&n| n == g) else {
+        return 1;
+    };
+    // Stage 1 (gears 1, 2) meshes every T1 = Z3 u, stage 2 every T2 = Z2 u.
+    let mesh_units = if index < 2 { z[2] } else { z[1] };
+    (gcd(z[index] * mesh_units, cycle) / mesh_units).max(1) as usize
 }
 
 /// Aligns named features to `names` (missing: 0).
@@ -451,12 +583,30 @@ pub fn population(
         let sim_jobs: Vec<(usize, usize)> = (0..hyps.len())
             .flat_map(|c| (0..variants[c]).map(move |v| (c, v)))
             .collect();
+        // The healthy run first: a periodic one carries every fault's
+        // steady state (windows on its orbit, [`simulate_faulty_on`]).
+        let key_of = |h: Hypothesis, v: usize| {
+            format!("{}|{:?}|variant {v}|periodic {allow_periodic}", op.key, h)
+        };
+        let healthy_hyp = Hypothesis {
+            gear: None,
+            degree: 0.0,
+        };
+        let healthy = cache.get_sim(&key_of(healthy_hyp, 0), || {
+            simulate_clean(gearbox, op, healthy_hyp, 0, allow_periodic)
+        })?;
         let sims: Vec<Arc<CleanSimulation>> = sim_jobs
             .par_iter()
             .map(|&(c, v)| {
                 let h = hyps[c];
-                let k = format!("{}|{:?}|variant {v}|periodic {allow_periodic}", op.key, h);
-                cache.get_sim(&k, || simulate_clean(gearbox, op, h, v, allow_periodic))
+                cache.get_sim(&key_of(h, v), || {
+                    if allow_periodic {
+                        if let Some(s) = simulate_faulty_on(&healthy, gearbox, op, h, v)? {
+                            return Ok(s);
+                        }
+                    }
+                    simulate_clean(gearbox, op, h, v, allow_periodic)
+                })
             })
             .collect::<Result<_, _>>()?;
         let sim_of = |c: usize, s: usize| -> &Arc<CleanSimulation> {
@@ -620,4 +770,56 @@ pub fn fit_class(
         })
         .collect();
     ClassModel { mean, var }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::gearbox::Gearbox;
+    use std::collections::BTreeSet;
+
+    /// Brute force: the set of pulse phases (mod the healthy cycle, in
+    /// units u) a long record visits, for every shift by whole mesh
+    /// periods; distinct sets are distinct records.
+    fn distinct_records(teeth: [u64; 4], index: usize) -> usize {
+        let cycle = (1..)
+            .map(|k| k * teeth[2])
+            .find(|c| c % teeth[1] == 0)
+            .unwrap();
+        let mesh = if index < 2 { teeth[2] } else { teeth[1] };
+        let pulse_period = teeth[index] * mesh;
+        let sets: BTreeSet<BTreeSet<u64>> = (0..cycle / mesh)
+            .map(|k| {
+                (0..4 * cycle)
+                    .map(|n| (k * mesh + n * pulse_period) % cycle)
+                    .collect()
+            })
+            .collect();
+        sets.len()
+    }
+
+    #[test]
+    fn phase_variants_match_brute_force() {
+        let mut params = ModelParams::from_gearbox(&Gearbox::seed_bench()).unwrap();
+        let bench: Vec<usize> = (1..=4).map(|g| phase_variants(&params, Some(g))).collect();
+        assert_eq!(bench, [1, 4, 3, 3]);
+        assert_eq!(phase_variants(&params, None), 1);
+        for teeth in [
+            [25, 60, 45, 60],
+            [17, 40, 23, 51],
+            [20, 30, 18, 24],
+            [32, 80, 48, 64],
+        ] {
+            params.teeth = teeth;
+            for index in 0..4 {
+                let want = distinct_records(teeth.map(u64::from), index);
+                let gear = params.gear_numbers[index];
+                assert_eq!(
+                    phase_variants(&params, Some(gear)),
+                    want,
+                    "{teeth:?} gear {gear}"
+                );
+            }
+        }
+    }
 }

@@ -9,7 +9,9 @@
 //! [`find_period`], [`zero_one_test`], [`BenettinAccumulator`]).
 
 use crate::model::analysis::{find_period, zero_one_test, BenettinAccumulator, ZeroOneOptions};
+use crate::model::dynamics::dead_zone;
 use crate::model::integrator::{Dopri5, StepperOptions};
+use crate::model::recording::{pulse_average_correction_n, pulse_on_fraction};
 use crate::model::{GearModel, ModelError, SYNTHESIS_RTOL};
 use serde::Serialize;
 
@@ -37,8 +39,12 @@ pub const STROBE_TOLERANCE: f64 = 1e-3;
 const LYAPUNOV_SEPARATION: f64 = 1e-7;
 
 /// Absolute tolerance of the validation runs in b1 (dimensionless), with
-/// relative tolerance [`SYNTHESIS_RTOL`].
-const ATOL_B1: f64 = 1e-8;
+/// relative tolerance [`SYNTHESIS_RTOL`]: the same as the bench recordings
+/// ([`crate::model::recording::BenchRecordingOptions`] uses `rtol` for
+/// both), so simulations and recordings carry the same integration error
+/// (2.4e-3 N on the mesh forces at the bench point). 1e-8 doubled the steps
+/// and bought nothing the sensor noise (0.025 N force-equivalent) shows.
+const ATOL_B1: f64 = SYNTHESIS_RTOL;
 
 fn scale(model: &GearModel) -> [f64; 4] {
     let b = model.params().half_backlash_scale_m();
@@ -46,7 +52,7 @@ fn scale(model: &GearModel) -> [f64; 4] {
     [1.0 / b, 1.0 / v, 1.0 / b, 1.0 / v]
 }
 
-fn scaled_distance(model: &GearModel, a: &[f64; 4], b: &[f64; 4]) -> f64 {
+pub(crate) fn scaled_distance(model: &GearModel, a: &[f64; 4], b: &[f64; 4]) -> f64 {
     let s = scale(model);
     (0..4)
         .map(|i| ((a[i] - b[i]) * s[i]).powi(2))
@@ -54,7 +60,11 @@ fn scaled_distance(model: &GearModel, a: &[f64; 4], b: &[f64; 4]) -> f64 {
         .sqrt()
 }
 
-fn stepper(model: &GearModel, t0: f64, y0: [f64; 4]) -> Result<Dopri5<&GearModel, 4>, ModelError> {
+pub(crate) fn stepper(
+    model: &GearModel,
+    t0: f64,
+    y0: [f64; 4],
+) -> Result<Dopri5<&GearModel, 4>, ModelError> {
     let mut options = StepperOptions::new(model.tolerances(SYNTHESIS_RTOL, ATOL_B1));
     options.max_steps = u64::MAX;
     Ok(Dopri5::new(model, t0, y0, options)?)
@@ -77,6 +87,14 @@ pub struct SteadyState {
     pub strobe_points: Option<usize>,
     /// Integrator steps spent.
     pub steps: u64,
+    /// State at `transient_s` (SI: m, m/s).
+    #[serde(skip)]
+    pub start_state: [f64; 4],
+    /// Length of the window each fault pulse perturbs, s, when the faulty
+    /// steady state was built on the healthy orbit
+    /// ([`super::windowed::windowed_fault`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub fault_window_s: Option<f64>,
 }
 
 /// Mesh forces [F12, F34] (N) at `t0 + i dt` for `i in 0..n`, with `t0`
@@ -114,6 +132,12 @@ pub fn steady_forces(
     let budget = t_init + 0.5 * duration;
     let t2 = model.mesh_period_s(1);
     let strobes = (p / t2).round() as usize;
+    // Faulty models take the full run: the periodic pass evaluates each
+    // sample at its phase, a time off the sample's own by round-off, which
+    // puts a sample that coincides with a pulse edge on either side of it
+    // (the fault's steady state is built on the healthy orbit instead,
+    // [`super::windowed`]).
+    let allow_periodic = allow_periodic && model.fault_pulse().is_none();
     let order = if allow_periodic {
         phase_order(dt, n, p)
     } else {
@@ -178,19 +202,39 @@ pub fn steady_forces(
                 return_distance: last,
                 strobe_points: Some(count),
                 steps: st.stats().accepted_steps,
+                start_state: y_start,
+                fault_window_s: None,
             });
         }
         t0 += p;
     }
-    // Full simulation from t0.
+    // Full simulation from t0; the sample nearest each pulse edge takes
+    // the interval average, as in the bench recordings.
+    let start_state = *st.state();
+    let pulse = model.fault_pulse();
+    let fault_stage = model.fault_stage().unwrap_or(0);
+    let stage = &model.params().stages[fault_stage];
+    let drop_n_per_m = model.fault().map_or(0.0, |f| f.degree) * stage.mean_stiffness_n_per_m;
+    let mut next_edge = pulse.map(|p| p.next_edge(t0 - dt / 2.0));
     let mut i = 0;
     st.advance_sampled(
         t0 + (n.saturating_sub(1)) as f64 * dt,
         (0..n).map(|j| t0 + j as f64 * dt),
         |t, y| {
-            let [a, b] = model.mesh_forces_n(t, y);
-            f12[i] = a;
-            f34[i] = b;
+            let mut forces = model.mesh_forces_n(t, y);
+            if let (Some(p), Some(edge)) = (pulse.as_ref(), next_edge) {
+                if edge < t + dt / 2.0 {
+                    forces[fault_stage] += pulse_average_correction_n(
+                        drop_n_per_m,
+                        dead_zone(y[2 * fault_stage], stage.half_backlash_m),
+                        p.is_on(t),
+                        pulse_on_fraction(p, t, dt),
+                    );
+                    next_edge = Some(p.next_edge(edge));
+                }
+            }
+            f12[i] = forces[0];
+            f34[i] = forces[1];
             i += 1;
         },
     )?;
@@ -201,6 +245,8 @@ pub fn steady_forces(
         return_distance: last,
         strobe_points: None,
         steps: st.stats().accepted_steps,
+        start_state,
+        fault_window_s: None,
     })
 }
 

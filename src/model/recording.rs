@@ -11,7 +11,7 @@
 //! bench, 1/(zeta w) with zeta ~0.05 at 335 Hz), so it is below 1e-11 of its
 //! start by the first output sample.
 
-use super::dynamics::{dead_zone, GearModel, StiffnessShape};
+use super::dynamics::{dead_zone, GearModel, PulseTrain, StiffnessShape};
 use super::integrator::IntegratorStats;
 use super::simulate::{observe_on_grid, UniformGrid, SYNTHESIS_RTOL};
 use super::synthesis::{MeshForceSeries, NoiseSpec, Provenance, SynthesisOptions, Synthesiser};
@@ -202,12 +202,12 @@ impl RecordingPlan {
                 // [t_i - dt/2, t_i + dt/2) holds it for the fraction of the
                 // interval after the edge.
                 let sign = if e.turns_on { -1.0 } else { 1.0 };
-                let step_n = sign * drop_n_per_m * e.deflection_m;
-                let t_i = self.grid.time_s(e.sample);
-                let dt = self.grid.step_s;
-                let after_fraction = ((t_i + dt / 2.0 - e.time_s) / dt).clamp(0.0, 1.0);
-                let point_after = if t_i >= e.time_s { 1.0 } else { 0.0 };
-                series[e.sample] += step_n * (after_fraction - point_after);
+                series[e.sample] += edge_average_correction_n(
+                    sign * drop_n_per_m * e.deflection_m,
+                    e.time_s,
+                    self.grid.time_s(e.sample),
+                    self.grid.step_s,
+                );
             }
         }
         let forces = MeshForceSeries {
@@ -303,6 +303,53 @@ struct PulseEdge {
 }
 
 /// The pulse edges within half a sample of the grid, in time order.
+/// Correction (N) that turns the point sample at `sample_s` of a force
+/// stepping by `step_n` at `edge_s` into the force's average over
+/// `[sample_s - step_s / 2, sample_s + step_s / 2)`: the point sample holds
+/// the value after the edge when `sample_s >= edge_s` (the model's pulse is
+/// right-continuous); the average holds it for the fraction of the interval
+/// after the edge. Band-limits the fault pulse's steps so that they do not
+/// alias at the force rate ([`BenchRecordingOptions::edge_averaging`]).
+pub fn edge_average_correction_n(step_n: f64, edge_s: f64, sample_s: f64, step_s: f64) -> f64 {
+    let after_fraction = ((sample_s + step_s / 2.0 - edge_s) / step_s).clamp(0.0, 1.0);
+    let point_after = if sample_s >= edge_s { 1.0 } else { 0.0 };
+    step_n * (after_fraction - point_after)
+}
+
+/// Fraction of the sample interval `[sample_s - step_s / 2, sample_s +
+/// step_s / 2)` during which `pulse` is on (dimensionless, 0 to 1).
+pub fn pulse_on_fraction(pulse: &PulseTrain, sample_s: f64, step_s: f64) -> f64 {
+    let end = sample_s + step_s / 2.0;
+    let mut t = sample_s - step_s / 2.0;
+    let mut on = pulse.is_on(t);
+    let mut on_s = 0.0;
+    while t < end {
+        let next = pulse.next_edge(t).min(end);
+        if on {
+            on_s += next - t;
+        }
+        t = next;
+        on = !on;
+    }
+    (on_s / step_s).clamp(0.0, 1.0)
+}
+
+/// Correction (N) of a mesh force evaluated at a time where the pulse was
+/// `counted_on` (what [`GearModel::mesh_forces_n`] used), turning it into
+/// the average over the sample interval with the pulse on for
+/// `on_fraction` of it: the pulse lowers the force by `drop_n_per_m`
+/// times the mesh deflection `deflection_m` (x is continuous at an edge).
+/// Deciding `counted_on` at the evaluation time itself keeps a sample that
+/// falls on an edge right whichever side round-off puts it.
+pub fn pulse_average_correction_n(
+    drop_n_per_m: f64,
+    deflection_m: f64,
+    counted_on: bool,
+    on_fraction: f64,
+) -> f64 {
+    drop_n_per_m * deflection_m * (f64::from(u8::from(counted_on)) - on_fraction)
+}
+
 fn pulse_edges(model: &GearModel, grid: &UniformGrid) -> Vec<PulseEdge> {
     let Some(pulse) = model.fault_pulse() else {
         return Vec::new();

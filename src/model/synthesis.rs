@@ -599,6 +599,160 @@ impl Synthesiser {
     }
 }
 
+/// Housing ring-out kept after a force increment, in settle times
+/// (dimensionless): the free decay falls to [`HOUSING_SETTLE_RESIDUAL`]
+/// squared, 1e-8, far below the integrator's force error.
+pub const INCREMENT_RING_SETTLE_TIMES: usize = 2;
+
+/// A force change confined to one stretch of a force series: stage forces
+/// (N) at fine samples `start_sample..start_sample + len`, zero elsewhere.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ForceIncrement {
+    /// First fine sample of the stretch.
+    pub start_sample: usize,
+    /// Per stage, the force increment at each sample of the stretch, N.
+    pub stage_forces_n: Vec<Vec<f64>>,
+}
+
+impl Synthesiser {
+    /// The change of [`Synthesiser::run`]'s noise-free axes when `n_in`
+    /// force samples change by `increments` (zero elsewhere): per axis,
+    /// `n_out` values to add to a run of the unchanged series.
+    ///
+    /// The chain (mean removal, fade-in, housing mode, anti-alias decimation,
+    /// projection) is linear and time-invariant, so the change is the chain
+    /// applied to the increment alone. Each stretch is filtered from rest and
+    /// rung out for [`INCREMENT_RING_SETTLE_TIMES`] settle times, then
+    /// decimated over just the outputs it reaches; the increment's mean over
+    /// the series, which [`Synthesiser::run`] removes, enters as a constant
+    /// through the chain's DC gain (exact after the settle time, as every
+    /// output sample is). Cost: proportional to the stretches, not the series.
+    ///
+    /// # Errors
+    /// [`SynthesisError::StageCountMismatch`], [`SynthesisError::TooShort`],
+    /// [`SynthesisError::NonFinite`], or [`SynthesisError::UnequalLengths`]
+    /// when a stretch's stages differ in length or run past `n_in`.
+    pub fn increment_axes(
+        &self,
+        n_in: usize,
+        increments: &[ForceIncrement],
+    ) -> Result<Vec<Vec<f64>>, SynthesisError> {
+        let n_stages = self.projection.first().map_or(0, |p| p.len());
+        let needed = self.input_len_for(1);
+        if n_in < needed {
+            return Err(SynthesisError::TooShort {
+                needed,
+                found: n_in,
+            });
+        }
+        for inc in increments {
+            if inc.stage_forces_n.len() != n_stages {
+                return Err(SynthesisError::StageCountMismatch {
+                    expected: n_stages,
+                    found: inc.stage_forces_n.len(),
+                });
+            }
+            for (stage, f) in inc.stage_forces_n.iter().enumerate() {
+                let expected = inc.stage_forces_n[0].len();
+                if f.len() != expected || inc.start_sample + f.len() > n_in {
+                    return Err(SynthesisError::UnequalLengths {
+                        stage,
+                        expected: expected.min(n_in.saturating_sub(inc.start_sample)),
+                        found: f.len(),
+                    });
+                }
+                if let Some(sample) = f.iter().position(|v| !v.is_finite()) {
+                    return Err(SynthesisError::NonFinite {
+                        stage,
+                        sample: inc.start_sample + sample,
+                    });
+                }
+            }
+        }
+        let n_out = self.decimator.output_len(n_in - self.settle_samples);
+        let factor = self.decimator.factor();
+        let margin = self.decimator.margin_input_samples();
+        let settle = self.settle_samples;
+        let fade_len = settle / 2;
+        let ring = INCREMENT_RING_SETTLE_TIMES * settle;
+        let chain_dc_gain = self.housing.dc_gain()
+            * self
+                .decimator
+                .stages()
+                .iter()
+                .map(|s| s.taps().iter().sum::<f64>())
+                .product::<f64>();
+        let mut axes = vec![vec![0.0; n_out]; self.axes.len()];
+        let mut work = Vec::new();
+        let mut buffer = Vec::new();
+        let mut scratch = Vec::new();
+        let mut decimated = Vec::new();
+        for stage in 0..n_stages {
+            let mut sum = 0.0;
+            for inc in increments {
+                let f = &inc.stage_forces_n[stage];
+                if f.is_empty() {
+                    continue;
+                }
+                sum += f.iter().sum::<f64>();
+                // Filter from rest: a leading zero makes the DC-steady
+                // initial state of `filter_in_place` the zero state.
+                work.clear();
+                work.push(0.0);
+                work.extend(f.iter().enumerate().map(|(j, v)| {
+                    let i = inc.start_sample + j;
+                    if i < fade_len {
+                        v * (0.5 - 0.5 * (PI * i as f64 / fade_len as f64).cos())
+                    } else {
+                        *v
+                    }
+                }));
+                work.resize(1 + f.len() + ring, 0.0);
+                self.housing.filter_in_place(&mut work);
+                // Fine indices lo..hi hold work[1..]; output k reads fine
+                // samples settle + k factor ..= settle + k factor + 2 margin.
+                let lo = inc.start_sample;
+                let hi = (lo + f.len() + ring).min(n_in);
+                if hi <= settle || lo >= n_in {
+                    continue;
+                }
+                let k0 = (lo.saturating_sub(settle + 2 * margin)).div_ceil(factor);
+                let k1 = ((hi - 1 - settle) / factor).min(n_out.saturating_sub(1));
+                if k0 > k1 || k0 >= n_out {
+                    continue;
+                }
+                let b0 = settle + k0 * factor;
+                let len = (k1 - k0) * factor + 2 * margin + 1;
+                buffer.clear();
+                buffer.resize(len, 0.0);
+                for (j, v) in work[1..].iter().enumerate() {
+                    let i = lo + j;
+                    if i >= b0 && i < b0 + len {
+                        buffer[i - b0] = *v;
+                    }
+                }
+                self.decimator
+                    .process(&buffer, &mut scratch, &mut decimated);
+                for (axis, out) in axes.iter_mut().enumerate() {
+                    let p = self.projection[axis][stage];
+                    out[k0..=k1]
+                        .iter_mut()
+                        .zip(&decimated)
+                        .for_each(|(o, d)| *o += p * d);
+                }
+            }
+            let mean_response = sum / n_in as f64 * chain_dc_gain;
+            if mean_response != 0.0 {
+                for (axis, out) in axes.iter_mut().enumerate() {
+                    let p = self.projection[axis][stage];
+                    out.iter_mut().for_each(|o| *o -= p * mean_response);
+                }
+            }
+        }
+        Ok(axes)
+    }
+}
+
 /// Raised-cosine fade-in over the whole slice: the housing mode then starts
 /// smoothly instead of ringing from a step in the force or its slope.
 fn fade_in(x: &mut [f64]) {

@@ -1,0 +1,84 @@
+//! The faulty steady state built on the healthy orbit (one integrated
+//! window per pulse phase, [`gearfault::diagnose::windowed`]) against an
+//! independent full simulation of the whole record from static
+//! equilibrium, at the recording level (the synthesised 512 Hz x/y/z).
+
+use gearfault::diagnose::population::{
+    simulate_clean, simulate_faulty_on, Hypothesis, OperatingPoint,
+};
+use gearfault::gearbox::Gearbox;
+use gearfault::model::ModelParams;
+
+/// Largest allowed difference, m/s^2: both runs carry the integrator's
+/// error at SYNTHESIS_RTOL (2.4e-3 N on the forces, 0.2 (m/s^2)/N sensor
+/// gain: ~5e-4 m/s^2) with different step sequences; 2e-3 m/s^2 is also
+/// under half the bench noise rms (5e-3 m/s^2). The fault's own signature
+/// is 0.06-1.5 m/s^2 (gear 2 at 0.2 the smallest), so a misplaced window or
+/// edge fails this many times over.
+const RECORDING_TOLERANCE_M_PER_S2: f64 = 2e-3;
+
+fn operating_point(gb: &Gearbox) -> OperatingPoint {
+    OperatingPoint {
+        params: ModelParams::from_gearbox(gb).unwrap(),
+        speed_rpm: 35.0,
+        sample_rate_hz: 512.0,
+        samples: 512 * 20,
+        channels: vec!["x".into(), "y".into(), "z".into()],
+        key: String::new(),
+    }
+}
+
+#[test]
+fn windowed_fault_matches_full_simulation() {
+    let gb = Gearbox::seed_bench();
+    let op = operating_point(&gb);
+    let healthy = simulate_clean(
+        &gb,
+        &op,
+        Hypothesis {
+            gear: None,
+            degree: 0.0,
+        },
+        0,
+        true,
+    )
+    .unwrap();
+    assert!(healthy.steady.periodic && healthy.healthy_forces.is_some());
+    // Gear 1: four pulse phases per record; gear 3 variant 0: a pulse edge
+    // falls exactly on a force sample; gears 2 and 4 on other variants.
+    for (gear, variant, degree) in [(1, 0, 0.4), (3, 0, 0.4), (2, 2, 0.2), (4, 1, 0.1)] {
+        let hyp = Hypothesis {
+            gear: Some(gear),
+            degree,
+        };
+        let full = simulate_clean(&gb, &op, hyp, variant, false).unwrap();
+        assert!(!full.steady.periodic, "the reference is a full simulation");
+        let windowed = simulate_faulty_on(&healthy, &gb, &op, hyp, variant)
+            .unwrap()
+            .expect("the bench point's healthy orbit is attracting");
+        assert!(windowed.steady.fault_window_s.is_some());
+        assert_eq!(windowed.pulse_times_s, full.pulse_times_s);
+        let mut largest = 0.0f64;
+        let mut signature = 0.0f64;
+        for c in 0..3 {
+            let (w, f, h) = (
+                &windowed.recording.channels[c].samples,
+                &full.recording.channels[c].samples,
+                &healthy.recording.channels[c].samples,
+            );
+            assert_eq!(w.len(), f.len());
+            for k in 0..f.len() {
+                largest = largest.max((w[k] - f[k]).abs());
+                signature = signature.max((f[k] - h[k]).abs());
+            }
+        }
+        assert!(
+            signature > 10.0 * RECORDING_TOLERANCE_M_PER_S2,
+            "gear {gear}: the fault must show ({signature})"
+        );
+        assert!(
+            largest <= RECORDING_TOLERANCE_M_PER_S2,
+            "gear {gear} variant {variant}: largest difference {largest:e} m/s^2"
+        );
+    }
+}
