@@ -1,23 +1,16 @@
 //! `gearfault denoise` run as a real binary in a temporary folder.
 
-use std::process::Command;
-
-fn gearfault(args: &[&str], dir: &std::path::Path) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_gearfault"))
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .expect("run gearfault")
-}
+mod common;
+use common::{assert_exit, channel_names, run_in};
 
 #[test]
 fn unknown_wavelet_is_a_usage_error_listing_valid_names() {
     let dir = tempfile::tempdir().unwrap();
-    let out = gearfault(
-        &["denoise", "in.csv", "-o", "out.csv", "--wavelet", "db99"],
+    let out = run_in(
         dir.path(),
+        &["denoise", "in.csv", "-o", "out.csv", "--wavelet", "db99"],
     );
-    assert_eq!(out.status.code(), Some(2));
+    assert_exit(&out, 2, "");
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(
         stderr.contains("unknown wavelet 'db99'") && stderr.contains("coif5"),
@@ -37,8 +30,8 @@ fn bad_flag_values_exit_2() {
         &["denoise", "in.csv", "-o", "o.csv", "--sample-rate", "0"][..],
         &["denoise", "in.csv"][..],
     ] {
-        let out = gearfault(args, dir.path());
-        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        let out = run_in(dir.path(), args);
+        assert_exit(&out, 2, &format!("{args:?}"));
         assert!(!out.stderr.is_empty(), "{args:?}");
     }
 }
@@ -63,16 +56,11 @@ fn denoises_a_csv_recording_end_to_end() {
     let dir = tempfile::tempdir().unwrap();
     write_input(&dir.path().join("in.csv"), 4096);
     for output in ["out.csv", "out.wav"] {
-        let out = gearfault(
-            &["denoise", "in.csv", "-o", output, "--sample-rate", "512"],
+        let out = run_in(
             dir.path(),
+            &["denoise", "in.csv", "-o", output, "--sample-rate", "512"],
         );
-        assert_eq!(
-            out.status.code(),
-            Some(0),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
+        assert_exit(&out, 0, output);
         assert!(
             String::from_utf8_lossy(&out.stdout).contains("denoised 2 channel(s) x 4096 samples")
         );
@@ -86,7 +74,7 @@ fn denoises_a_csv_recording_end_to_end() {
         assert_eq!(rec.channels.len(), 2);
         assert_eq!(rec.len_samples(), 4096);
         if output.ends_with(".csv") {
-            let names: Vec<&str> = rec.channels.iter().map(|c| c.name.as_str()).collect();
+            let names = channel_names(&rec);
             assert_eq!(names, ["x", "y"]);
             let want = gearfault::denoise::denoise(&input.channels[0].samples, &Default::default())
                 .unwrap();
@@ -102,7 +90,8 @@ fn denoises_a_csv_recording_end_to_end() {
     }
     // Level too high for the record: exit 2 naming the maximum, no output.
     write_input(&dir.path().join("short.csv"), 100);
-    let out = gearfault(
+    let out = run_in(
+        dir.path(),
         &[
             "denoise",
             "short.csv",
@@ -111,9 +100,8 @@ fn denoises_a_csv_recording_end_to_end() {
             "--sample-rate",
             "512",
         ],
-        dir.path(),
     );
-    assert_eq!(out.status.code(), Some(2));
+    assert_exit(&out, 2, "");
     assert!(String::from_utf8_lossy(&out.stderr).contains("maximum is 2"));
     assert!(!dir.path().join("s.csv").exists());
 }

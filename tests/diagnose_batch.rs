@@ -6,59 +6,20 @@
 //! Recordings come from the synthetic generator (known fault gear 3, the
 //! middle-speed pinion on the intermediate shaft) written here as CSV.
 
-use gearfault::diagnose::synthetic::{synthetic_recording, SyntheticFault, SyntheticOptions};
-use gearfault::gearbox::Gearbox;
-use std::io::Write;
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use gearfault::diagnose::synthetic::SyntheticFault;
+use std::path::Path;
 
-const STRONG_FAULT: SyntheticFault = SyntheticFault {
-    gear: 3,
-    am_depth: 1.0,
-    pm_rad: 1.0,
+mod common;
+use common::{
+    assert_exit, bench_gearbox, diagnose_bench_args, json_lines, run_in as run, text,
+    write_synthetic_csv, CsvDigits, STRONG_FAULT,
 };
 
-fn bench_gearbox() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("data/bench-gearbox.json")
-}
-
-/// Writes a synthetic bench recording; `header` adds "x,y,z". No time
-/// column and no rate line: the rate must come from a flag or a sidecar.
+/// Writes a synthetic bench recording with six decimals; `header` adds
+/// "x,y,z". No time column and no rate line: the rate must come from a flag
+/// or a sidecar.
 fn write_csv(path: &Path, fault: Option<SyntheticFault>, seed: u64, header: bool) {
-    let rec = synthetic_recording(
-        &Gearbox::seed_bench(),
-        &SyntheticOptions {
-            noise_rms: 0.05,
-            fault,
-            seed,
-            ..Default::default()
-        },
-    )
-    .unwrap();
-    let mut f = std::io::BufWriter::new(std::fs::File::create(path).unwrap());
-    if header {
-        writeln!(f, "x,y,z").unwrap();
-    }
-    for j in 0..rec.len_samples() {
-        let row: Vec<String> = rec
-            .channels
-            .iter()
-            .map(|c| format!("{:.6}", c.samples[j]))
-            .collect();
-        writeln!(f, "{}", row.join(",")).unwrap();
-    }
-}
-
-fn run(dir: &Path, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_gearfault"))
-        .current_dir(dir)
-        .args(args)
-        .output()
-        .unwrap()
-}
-
-fn text(b: &[u8]) -> String {
-    String::from_utf8_lossy(b).into_owned()
+    write_synthetic_csv(path, fault, seed, header, CsvDigits::Fixed(6));
 }
 
 /// rec/a_healthy.csv, rec/b_faulty.csv, rec/c_bad.csv (header only), and
@@ -82,26 +43,14 @@ fn batch_folder() -> tempfile::TempDir {
 #[test]
 fn batch_lines_exit_status_json_lines_and_determinism() {
     let dir = batch_folder();
-    let gb = bench_gearbox();
-    let gb = gb.to_str().unwrap();
-    let common = [
-        "diagnose",
-        "single.csv",
-        "rec",
-        "--gearbox",
-        gb,
-        "--sample-rate",
-        "512",
-    ];
     let mut outputs = Vec::new();
     for jobs in ["1", "2"] {
         let json = format!("out{jobs}.jsonl");
-        let mut args = common.to_vec();
-        args.extend(["--jobs", jobs, "--json", &json]);
+        let args = diagnose_bench_args(&["single.csv", "rec"], &["--jobs", jobs, "--json", &json]);
         let out = run(dir.path(), &args);
+        assert_exit(&out, 2, "");
         let stdout = text(&out.stdout);
         let stderr = text(&out.stderr);
-        assert_eq!(out.status.code(), Some(2), "{stdout}{stderr}");
         let lines: Vec<&str> = stdout.lines().collect();
         assert_eq!(lines.len(), 5, "{stdout}");
         assert!(lines[0].starts_with("FAULT") && lines[0].contains("single.csv"));
@@ -122,10 +71,7 @@ fn batch_lines_exit_status_json_lines_and_determinism() {
         );
         assert!(!stderr.contains("recordings "), "{stderr}");
         let jsonl = std::fs::read_to_string(dir.path().join(&json)).unwrap();
-        let records: Vec<serde_json::Value> = jsonl
-            .lines()
-            .map(|l| serde_json::from_str(l).unwrap())
-            .collect();
+        let records = json_lines(&jsonl);
         assert_eq!(records.len(), 4);
         let status: Vec<&str> = records
             .iter()
@@ -152,28 +98,15 @@ fn batch_lines_exit_status_json_lines_and_determinism() {
 #[test]
 fn json_lines_to_stdout_keep_lines_on_stderr() {
     let dir = batch_folder();
-    let gb = bench_gearbox();
     let out = run(
         dir.path(),
-        &[
-            "diagnose",
-            "rec/a_healthy.csv",
-            "rec/b_faulty.csv",
-            "--gearbox",
-            gb.to_str().unwrap(),
-            "--sample-rate",
-            "512",
-            "--no-model",
-            "--json",
-            "-",
-        ],
+        &diagnose_bench_args(
+            &["rec/a_healthy.csv", "rec/b_faulty.csv"],
+            &["--no-model", "--json", "-"],
+        ),
     );
-    assert_eq!(out.status.code(), Some(1));
-    let stdout = text(&out.stdout);
-    let records: Vec<serde_json::Value> = stdout
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect();
+    assert_exit(&out, 1, "");
+    let records = json_lines(&text(&out.stdout));
     assert_eq!(records.len(), 2);
     assert!(text(&out.stderr).contains("summary: 2 recordings: 1 pass, 1 fault, 0 error"));
 }
@@ -212,9 +145,9 @@ fn sidecars_set_gearbox_rate_speed_and_label_and_override_flags() {
             "out.jsonl",
         ],
     );
+    assert_exit(&out, 2, "");
     let stdout = text(&out.stdout);
     let stderr = text(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{stdout}{stderr}");
     let lines: Vec<&str> = stdout.lines().collect();
     // Sorted by name: "with_" before "witho".
     assert!(
@@ -229,11 +162,7 @@ fn sidecars_set_gearbox_rate_speed_and_label_and_override_flags() {
         stderr.contains("without.csv") && stderr.contains("--gearbox"),
         "{stderr}"
     );
-    let jsonl = std::fs::read_to_string(d.join("out.jsonl")).unwrap();
-    let records: Vec<serde_json::Value> = jsonl
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect();
+    let records = json_lines(&std::fs::read_to_string(d.join("out.jsonl")).unwrap());
     let r = &records[0];
     assert_eq!(r["label"], "bench run A");
     assert_eq!(r["speed"]["source"], "given");
@@ -274,7 +203,7 @@ fn sidecar_typo_is_an_error_naming_file_and_line() {
     // The sidecar named on the command line is not a recording: one line.
     let stdout = text(&out.stdout);
     assert_eq!(stdout.lines().count(), 2, "{stdout}");
-    assert_eq!(out.status.code(), Some(2));
+    assert_exit(&out, 2, "");
     let stderr = text(&out.stderr);
     assert!(
         stderr.contains("r.csv.gearfault.json") && stderr.contains("line 2"),
@@ -286,22 +215,11 @@ fn sidecar_typo_is_an_error_naming_file_and_line() {
 #[test]
 fn no_model_single_file_json_is_the_spectrum_verdict() {
     let dir = batch_folder();
-    let gb = bench_gearbox();
     let out = run(
         dir.path(),
-        &[
-            "diagnose",
-            "single.csv",
-            "--gearbox",
-            gb.to_str().unwrap(),
-            "--sample-rate",
-            "512",
-            "--no-model",
-            "--json",
-            "-",
-        ],
+        &diagnose_bench_args(&["single.csv"], &["--no-model", "--json", "-"]),
     );
-    assert_eq!(out.status.code(), Some(1));
+    assert_exit(&out, 1, "");
     // One pretty object, not JSON Lines.
     let stdout = text(&out.stdout);
     assert!(stdout.lines().count() > 10);
@@ -316,15 +234,7 @@ fn no_model_single_file_json_is_the_spectrum_verdict() {
     // The table: verdict, speed, mesh lines, indicators, model line.
     let out = run(
         dir.path(),
-        &[
-            "diagnose",
-            "single.csv",
-            "--gearbox",
-            gb.to_str().unwrap(),
-            "--sample-rate",
-            "512",
-            "--no-model",
-        ],
+        &diagnose_bench_args(&["single.csv"], &["--no-model"]),
     );
     let table = text(&out.stdout);
     for needle in [
@@ -342,22 +252,11 @@ fn no_model_single_file_json_is_the_spectrum_verdict() {
 #[test]
 fn html_reports_are_self_contained_with_verdict_plots_and_index() {
     let dir = batch_folder();
-    let gb = bench_gearbox();
-    let gb = gb.to_str().unwrap();
     let out = run(
         dir.path(),
-        &[
-            "diagnose",
-            "single.csv",
-            "--gearbox",
-            gb,
-            "--sample-rate",
-            "512",
-            "--report",
-            "one.html",
-        ],
+        &diagnose_bench_args(&["single.csv"], &["--report", "one.html"]),
     );
-    assert_eq!(out.status.code(), Some(1), "{}", text(&out.stderr));
+    assert_exit(&out, 1, "");
     let html = std::fs::read_to_string(dir.path().join("one.html")).unwrap();
     assert!(!html.contains("http:") && !html.contains("https:"));
     assert!(!html.contains("<script") && !html.contains(" src="));
@@ -371,18 +270,9 @@ fn html_reports_are_self_contained_with_verdict_plots_and_index() {
     // Same input, same bytes.
     let again = run(
         dir.path(),
-        &[
-            "diagnose",
-            "single.csv",
-            "--gearbox",
-            gb,
-            "--sample-rate",
-            "512",
-            "--report",
-            "two.html",
-        ],
+        &diagnose_bench_args(&["single.csv"], &["--report", "two.html"]),
     );
-    assert_eq!(again.status.code(), Some(1));
+    assert_exit(&again, 1, "");
     assert_eq!(
         std::fs::read_to_string(dir.path().join("two.html")).unwrap(),
         html
@@ -390,19 +280,9 @@ fn html_reports_are_self_contained_with_verdict_plots_and_index() {
 
     let out = run(
         dir.path(),
-        &[
-            "diagnose",
-            "rec",
-            "--gearbox",
-            gb,
-            "--sample-rate",
-            "512",
-            "--no-model",
-            "--report",
-            "reports",
-        ],
+        &diagnose_bench_args(&["rec"], &["--no-model", "--report", "reports"]),
     );
-    assert_eq!(out.status.code(), Some(2));
+    assert_exit(&out, 2, "");
     let index = std::fs::read_to_string(dir.path().join("reports/index.html")).unwrap();
     assert!(index.contains("href=\"a_healthy.csv.html\""));
     assert!(index.contains("href=\"b_faulty.csv.html\""));

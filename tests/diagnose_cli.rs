@@ -1,55 +1,31 @@
 //! The real binary in a temporary folder: `gearfault diagnose` and
 //! `gearfault spectrum` exit codes, stdout and stderr.
 
-use gearfault::diagnose::synthetic::{synthetic_recording, SyntheticFault, SyntheticOptions};
-use gearfault::gearbox::Gearbox;
-use std::io::Write;
+use std::ffi::OsStr;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_gearfault"))
-}
+mod common;
+use common::{
+    assert_exit, bench_gearbox, diagnose_bench_args, gearfault, text, write_synthetic_csv,
+    CsvDigits, STRONG_FAULT,
+};
 
-fn bench_gearbox() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("data/bench-gearbox.json")
-}
-
-/// Writes a synthetic bench recording as "x,y,z" then numbers (no time column).
-fn write_csv(dir: &Path, name: &str, fault: Option<SyntheticFault>) -> PathBuf {
-    let rec = synthetic_recording(
-        &Gearbox::seed_bench(),
-        &SyntheticOptions {
-            noise_rms: 0.05,
-            fault,
-            seed: 7,
-            ..Default::default()
-        },
-    )
-    .unwrap();
+/// Writes a synthetic bench recording (seed 7) as "x,y,z" then numbers
+/// (no time column).
+fn write_csv(
+    dir: &Path,
+    name: &str,
+    fault: Option<gearfault::diagnose::synthetic::SyntheticFault>,
+) -> PathBuf {
     let path = dir.join(name);
-    let mut f = std::io::BufWriter::new(std::fs::File::create(&path).unwrap());
-    writeln!(f, "x,y,z").unwrap();
-    for j in 0..rec.len_samples() {
-        let row: Vec<String> = rec
-            .channels
-            .iter()
-            .map(|c| c.samples[j].to_string())
-            .collect();
-        writeln!(f, "{}", row.join(",")).unwrap();
-    }
+    write_synthetic_csv(&path, fault, 7, true, CsvDigits::RoundTrip);
     path
 }
 
-fn run(args: &[&str]) -> Output {
-    bin().args(args).output().unwrap()
+fn run<S: AsRef<OsStr>>(args: &[S]) -> Output {
+    gearfault().args(args).output().unwrap()
 }
-
-const STRONG_FAULT: SyntheticFault = SyntheticFault {
-    gear: 3,
-    am_depth: 1.0,
-    pm_rad: 1.0,
-};
 
 #[test]
 fn missing_gearbox_file_is_exit_2_naming_it() {
@@ -61,7 +37,7 @@ fn missing_gearbox_file_is_exit_2_naming_it() {
         "--gearbox",
         missing.to_str().unwrap(),
     ]);
-    assert_eq!(out.status.code(), Some(2));
+    assert_exit(&out, 2, "");
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
         err.starts_with("gearfault: error:") && err.contains("nope.json"),
@@ -79,54 +55,37 @@ fn negative_speed_is_exit_2() {
         bench_gearbox().to_str().unwrap(),
         "--input-rpm=-5",
     ]);
-    assert_eq!(out.status.code(), Some(2));
+    assert_exit(&out, 2, "");
     assert!(String::from_utf8_lossy(&out.stderr).contains("--input-rpm"));
 }
 
 #[test]
 fn bad_window_is_a_usage_error() {
     let out = run(&["spectrum", "rec.csv", "--window", "kaiser", "-o", "out.csv"]);
-    assert_eq!(out.status.code(), Some(2));
+    assert_exit(&out, 2, "");
 }
 
 #[test]
 fn healthy_passes_and_faulty_fails_naming_gear_3() {
     let dir = tempfile::tempdir().unwrap();
-    let gb = bench_gearbox();
     let healthy = write_csv(dir.path(), "healthy.csv", None);
-    let out = run(&[
-        "diagnose",
-        healthy.to_str().unwrap(),
-        "--gearbox",
-        gb.to_str().unwrap(),
-        "--sample-rate",
-        "512",
-        "--input-rpm",
-        "35",
-    ]);
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert_eq!(
-        out.status.code(),
-        Some(0),
-        "{stdout}{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let out = run(&diagnose_bench_args(
+        &[healthy.to_str().unwrap()],
+        &["--input-rpm", "35"],
+    ));
+    assert_exit(&out, 0, "");
+    let stdout = text(&out.stdout);
     assert!(stdout.contains("verdict: PASS"), "{stdout}");
 
     let faulty = write_csv(dir.path(), "faulty.csv", Some(STRONG_FAULT));
+    let faulty = faulty.to_str().unwrap();
     let json = dir.path().join("report.json");
-    let out = run(&[
-        "diagnose",
-        faulty.to_str().unwrap(),
-        "--gearbox",
-        gb.to_str().unwrap(),
-        "--sample-rate",
-        "512",
-        "--json",
-        json.to_str().unwrap(),
-    ]);
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert_eq!(out.status.code(), Some(1), "{stdout}");
+    let out = run(&diagnose_bench_args(
+        &[faulty],
+        &["--json", json.to_str().unwrap()],
+    ));
+    assert_exit(&out, 1, "");
+    let stdout = text(&out.stdout);
     assert!(
         stdout.contains("FAULT  suspected gear") && stdout.contains("intermediate"),
         "{stdout}"
@@ -144,21 +103,13 @@ fn healthy_passes_and_faulty_fails_naming_gear_3() {
     assert_eq!(v["speed"]["source"], "estimated");
 
     // --json - puts only JSON on stdout.
-    let out = run(&[
-        "diagnose",
-        faulty.to_str().unwrap(),
-        "--gearbox",
-        gb.to_str().unwrap(),
-        "--sample-rate",
-        "512",
-        "--input-rpm",
-        "35",
-        "--json",
-        "-",
-    ]);
+    let out = run(&diagnose_bench_args(
+        &[faulty],
+        &["--input-rpm", "35", "--json", "-"],
+    ));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["speed"]["source"], "given");
-    assert_eq!(out.status.code(), Some(1));
+    assert_exit(&out, 1, "");
 }
 
 #[test]
@@ -176,14 +127,9 @@ fn spectrum_writes_freq_and_channel_columns() {
         "-o",
         out_csv.to_str().unwrap(),
     ]);
-    assert_eq!(
-        out.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let text = std::fs::read_to_string(&out_csv).unwrap();
-    let mut lines = text.lines();
+    assert_exit(&out, 0, "");
+    let spectrum = std::fs::read_to_string(&out_csv).unwrap();
+    let mut lines = spectrum.lines();
     assert_eq!(lines.next(), Some("freq_hz,x,y,z"));
     assert_eq!(lines.count(), 25_600 / 2 + 1);
 }

@@ -6,17 +6,12 @@ use gearfault::gearbox::Gearbox;
 use gearfault::recording::sidecar::{read_sidecar, sidecar_path, Sidecar, SidecarError};
 use gearfault::recording::{read_path, ImportOptions};
 use std::path::{Path, PathBuf};
-use std::process::Command;
+
+mod common;
+use common::{gearfault, gunzip, output_ok, repo_path, simulate_commands};
 
 fn examples() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("data/examples")
-}
-
-fn gunzip(path: &Path) -> Vec<u8> {
-    let mut out = Vec::new();
-    let file = std::fs::File::open(path).unwrap();
-    std::io::Read::read_to_end(&mut flate2::read::GzDecoder::new(file), &mut out).unwrap();
-    out
+    repo_path("data/examples")
 }
 
 #[test]
@@ -81,42 +76,16 @@ fn real_faulty_file_mesh_line_at_the_sidecar_rate() {
 /// The committed synthetic examples are what generate.sh's commands give.
 #[test]
 fn synthetic_examples_regenerate_byte_identically() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let script = std::fs::read_to_string(root.join("data/examples/generate.sh")).unwrap();
     let dir = tempfile::tempdir().unwrap();
-    let mut count = 0;
-    for line in script.lines().filter(|l| l.starts_with("$GF simulate")) {
-        let args: Vec<String> = line
-            .split_whitespace()
-            .skip(1)
-            .flat_map(|w| match w {
-                "$B" => vec![
-                    "--gearbox".into(),
-                    root.join("data/bench-gearbox.json").display().to_string(),
-                ],
-                w => vec![w.replace("$OUT", &dir.path().display().to_string())],
-            })
-            .collect();
-        let run = Command::new(env!("CARGO_BIN_EXE_gearfault"))
-            .args(&args)
-            .output()
-            .unwrap();
+    let commands = simulate_commands("data/examples/generate.sh", dir.path());
+    for (name, args) in &commands {
+        output_ok(gearfault().args(args));
         assert!(
-            run.status.success(),
-            "{}",
-            String::from_utf8_lossy(&run.stderr)
-        );
-        let name = Path::new(args.last().unwrap())
-            .file_name()
-            .unwrap()
-            .to_owned();
-        assert!(
-            gunzip(&dir.path().join(&name)) == gunzip(&examples().join(&name)),
+            gunzip(&dir.path().join(name)) == gunzip(&examples().join(name)),
             "{name:?} differs from the committed example"
         );
-        count += 1;
     }
-    assert_eq!(count, 2);
+    assert_eq!(commands.len(), 2);
 }
 
 #[test]

@@ -3,46 +3,11 @@
 //! back with the metadata its command asked for.
 
 use std::path::Path;
-use std::process::Command;
+
+mod common;
+use common::{assert_exit, gearfault, gunzip, repo_path, simulate_commands};
 
 const SCRIPT: &str = "fixtures/sim/generate.sh";
-
-/// The `simulate` argument lists of generate.sh with `$B` and `$OUT`
-/// expanded (`$OUT` to `out_dir`), and the output file name of each.
-fn commands(out_dir: &Path) -> Vec<(String, Vec<String>)> {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let text = std::fs::read_to_string(root.join(SCRIPT)).unwrap();
-    text.lines()
-        .filter(|l| l.starts_with("$GF simulate"))
-        .map(|l| {
-            let args: Vec<String> = l
-                .split_whitespace()
-                .skip(1)
-                .flat_map(|w| match w {
-                    "$B" => vec![
-                        "--gearbox".to_string(),
-                        root.join("data/bench-gearbox.json").display().to_string(),
-                    ],
-                    w => vec![w.replace("$OUT", &out_dir.display().to_string())],
-                })
-                .collect();
-            let out = args.last().unwrap();
-            let name = Path::new(out)
-                .file_name()
-                .unwrap()
-                .to_string_lossy()
-                .to_string();
-            (name, args)
-        })
-        .collect()
-}
-
-fn gunzip(path: &Path) -> Vec<u8> {
-    let mut out = Vec::new();
-    let file = std::fs::File::open(path).unwrap();
-    std::io::Read::read_to_end(&mut flate2::read::GzDecoder::new(file), &mut out).unwrap();
-    out
-}
 
 fn flag<'a>(args: &'a [String], name: &str) -> Option<&'a str> {
     args.iter()
@@ -56,24 +21,15 @@ fn flag<'a>(args: &'a [String], name: &str) -> Option<&'a str> {
 #[test]
 fn regenerated_fixtures_are_byte_identical() {
     let dir = tempfile::tempdir().unwrap();
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let all = commands(dir.path());
+    let all = simulate_commands(SCRIPT, dir.path());
     for wanted in [
         "bench-35rpm-a0.4.csv.gz",
         "chaotic-omega0.64-healthy-2048hz.csv.gz",
     ] {
         let (name, args) = all.iter().find(|(n, _)| n == wanted).unwrap();
-        let run = Command::new(env!("CARGO_BIN_EXE_gearfault"))
-            .args(args)
-            .output()
-            .unwrap();
-        assert!(
-            run.status.success(),
-            "{name}: {}",
-            String::from_utf8_lossy(&run.stderr)
-        );
+        assert_exit(&gearfault().args(args).output().unwrap(), 0, name);
         let fresh = gunzip(&dir.path().join(name));
-        let committed = gunzip(&root.join("fixtures/sim").join(name));
+        let committed = gunzip(&repo_path("fixtures/sim").join(name));
         assert!(
             fresh == committed,
             "{name} differs from the committed fixture"
@@ -85,11 +41,10 @@ fn regenerated_fixtures_are_byte_identical() {
 /// speed, fault degree, seed and rate its command asked for.
 #[test]
 fn every_fixture_imports_with_its_commands_metadata() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let all = commands(Path::new("unused"));
+    let all = simulate_commands(SCRIPT, Path::new("unused"));
     assert!(all.len() >= 8, "{} fixtures", all.len());
     for (name, args) in &all {
-        let path = root.join("fixtures/sim").join(name);
+        let path = repo_path("fixtures/sim").join(name);
         let r = gearfault::recording::read_path(&path, &Default::default())
             .unwrap_or_else(|e| panic!("{name}: {e}"));
         let meta = |k: &str| {

@@ -1,26 +1,18 @@
 //! `gearfault simulate --states` run as the real binary in a temporary folder.
 
-use std::process::Command;
-
-fn gearfault() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_gearfault"))
-}
+mod common;
+use common::{assert_exit, gearfault, output_ok};
 
 #[test]
 fn states_csv_has_the_documented_columns() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("states.csv");
-    let run = gearfault()
-        .args(["simulate", "--states"])
-        .arg(&out)
-        .args(["--omega1", "0.31", "--duration", "0.02", "--rate", "20000"])
-        .args(["--fault-degree", "0.4", "--transient", "0.01"])
-        .output()
-        .unwrap();
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
+    let run = output_ok(
+        gearfault()
+            .args(["simulate", "--states"])
+            .arg(&out)
+            .args(["--omega1", "0.31", "--duration", "0.02", "--rate", "20000"])
+            .args(["--fault-degree", "0.4", "--transient", "0.01"]),
     );
     assert!(String::from_utf8_lossy(&run.stdout).contains("wrote 400 samples"));
     let text = std::fs::read_to_string(&out).unwrap();
@@ -74,7 +66,7 @@ fn bad_flags_exit_2_and_write_nothing() {
             .args(&args)
             .output()
             .unwrap();
-        assert_eq!(run.status.code(), Some(2), "{args:?}");
+        assert_exit(&run, 2, &format!("{args:?}"));
         let err = String::from_utf8_lossy(&run.stderr);
         assert!(!err.is_empty() && run.stdout.is_empty(), "{args:?}: {err}");
         assert!(!out.exists());

@@ -5,39 +5,32 @@ use gearfault::gearbox::Gearbox;
 use gearfault::model::bifurcation::{bifurcation_sweep, BifurcationOptions};
 use gearfault::model::orbit::OrbitClass;
 use gearfault::model::{ModelParams, Span, ToothFault};
-use std::process::Command;
 
-fn gearfault() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_gearfault"))
-}
+mod common;
+use common::{assert_exit, gearfault, output_ok, text};
 
 fn bifurcate(dir: &std::path::Path, threads: &str) -> (Vec<u8>, Vec<u8>, String) {
     let out = dir.join(format!("b{threads}.csv"));
-    let run = gearfault()
-        .env("RAYON_NUM_THREADS", threads)
-        .args([
-            "bifurcate",
-            "--from",
-            "0.25",
-            "--to",
-            "0.7",
-            "--points",
-            "5",
-        ])
-        .args(["--fault-degree", "0.4", "--transient-periods", "300"])
-        .args(["--record-periods", "200", "-o"])
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
+    let run = output_ok(
+        gearfault()
+            .env("RAYON_NUM_THREADS", threads)
+            .args([
+                "bifurcate",
+                "--from",
+                "0.25",
+                "--to",
+                "0.7",
+                "--points",
+                "5",
+            ])
+            .args(["--fault-degree", "0.4", "--transient-periods", "300"])
+            .args(["--record-periods", "200", "-o"])
+            .arg(&out),
     );
     (
         std::fs::read(&out).unwrap(),
         std::fs::read(dir.join(format!("b{threads}-regimes.csv"))).unwrap(),
-        String::from_utf8_lossy(&run.stderr).into_owned(),
+        text(&run.stderr),
     )
 }
 
@@ -97,15 +90,10 @@ fn sweep_is_independent_of_the_pool_size() {
 
 #[test]
 fn orbit_json_reports_the_period_3_orbit() {
-    let run = gearfault()
-        .args(["orbit", "--omega1", "0.31", "--transient-periods", "600"])
-        .args(["--record-periods", "300", "--json", "-"])
-        .output()
-        .unwrap();
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
+    let run = output_ok(
+        gearfault()
+            .args(["orbit", "--omega1", "0.31", "--transient-periods", "600"])
+            .args(["--record-periods", "300", "--json", "-"]),
     );
     let v: serde_json::Value = serde_json::from_slice(&run.stdout).unwrap();
     assert_eq!(v["schema"], "gearfault-orbit/1");
@@ -122,23 +110,18 @@ fn orbit_json_reports_the_period_3_orbit() {
 #[test]
 fn orbit_plots_are_written_as_svg_and_png() {
     let dir = tempfile::tempdir().unwrap();
-    let run = gearfault()
-        .args(["orbit", "--omega1", "0.31", "--fault-degree", "0.4"])
-        .args([
-            "--transient-periods",
-            "300",
-            "--record-periods",
-            "240",
-            "--no-lyapunov",
-            "--plot",
-        ])
-        .arg(dir.path())
-        .output()
-        .unwrap();
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
+    let run = output_ok(
+        gearfault()
+            .args(["orbit", "--omega1", "0.31", "--fault-degree", "0.4"])
+            .args([
+                "--transient-periods",
+                "300",
+                "--record-periods",
+                "240",
+                "--no-lyapunov",
+                "--plot",
+            ])
+            .arg(dir.path()),
     );
     let stdout = String::from_utf8_lossy(&run.stdout);
     assert!(
@@ -170,11 +153,8 @@ fn bad_flags_exit_2_without_output() {
         vec!["orbit", "--omega1", "0.31", "--strobe-phase", "1.5"],
     ] {
         let run = gearfault().args(&args).output().unwrap();
-        assert_eq!(run.status.code(), Some(2), "{args:?}");
-        assert!(
-            String::from_utf8_lossy(&run.stderr).contains("error"),
-            "{args:?}"
-        );
+        assert_exit(&run, 2, &format!("{args:?}"));
+        assert!(text(&run.stderr).contains("error"), "{args:?}");
     }
     for extra in [
         ["--points", "0"],
@@ -188,7 +168,7 @@ fn bad_flags_exit_2_without_output() {
             .args(extra)
             .output()
             .unwrap();
-        assert_eq!(run.status.code(), Some(2), "{extra:?}");
+        assert_exit(&run, 2, &format!("{extra:?}"));
         assert!(!out.exists());
     }
 }

@@ -2,19 +2,9 @@
 //! checking stdout, stderr and the exit code for good and bad files.
 
 use std::path::Path;
-use std::process::{Command, Output};
 
-fn gearfault(dir: &Path, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_gearfault"))
-        .current_dir(dir)
-        .args(args)
-        .output()
-        .expect("run gearfault")
-}
-
-fn text(b: &[u8]) -> String {
-    String::from_utf8_lossy(b).into_owned()
-}
+mod common;
+use common::{assert_exit, run_in, text};
 
 #[test]
 fn info_prints_what_was_read() {
@@ -24,9 +14,9 @@ fn info_prints_what_was_read() {
         "# Sample rate: 4 Hz\ntime,x [g],y [g]\n0,1,-1\n0.25,3,1\n0.5,1,-1\n0.75,3,1\n",
     )
     .unwrap();
-    let out = gearfault(dir.path(), &["info", "rec.csv"]);
+    let out = run_in(dir.path(), &["info", "rec.csv"]);
     let stdout = text(&out.stdout);
-    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+    assert_exit(&out, 0, "");
     assert!(out.stderr.is_empty());
     assert!(stdout.contains("path:        rec.csv"), "{stdout}");
     assert!(
@@ -48,7 +38,7 @@ fn info_prints_what_was_read() {
 fn info_json_is_one_object_on_stdout() {
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(dir.path().join("r.txt"), "1 2 3\n-1 -2 -3\n").unwrap();
-    let out = gearfault(
+    let out = run_in(
         dir.path(),
         &[
             "info",
@@ -60,7 +50,7 @@ fn info_json_is_one_object_on_stdout() {
             "--json",
         ],
     );
-    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+    assert_exit(&out, 0, "");
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["schema"], "gearfault.info/1");
     assert_eq!(v["sample_rate_hz"], 512.0);
@@ -86,8 +76,8 @@ fn info_reads_wav_with_scale() {
         w.write_sample(s).unwrap();
     }
     w.finalize().unwrap();
-    let out = gearfault(dir.path(), &["info", "a.wav", "--scale", "10", "--json"]);
-    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+    let out = run_in(dir.path(), &["info", "a.wav", "--scale", "10", "--json"]);
+    assert_exit(&out, 0, "");
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["sample_rate_source"], "wav_header");
     assert_eq!(v["channels"][0]["max"], 5.0);
@@ -131,9 +121,9 @@ fn bad_files_exit_2_with_located_message_on_stderr() {
         (vec!["info", "missing.csv"], "missing.csv: cannot read"),
         (vec!["info", "empty.wav"], "empty.wav: the file is empty"),
     ] {
-        let out = gearfault(dir.path(), &args);
+        let out = run_in(dir.path(), &args);
         let stderr = text(&out.stderr);
-        assert_eq!(out.status.code(), Some(2), "{args:?}: {stderr}");
+        assert_exit(&out, 2, &format!("{args:?}"));
         assert!(out.stdout.is_empty(), "{args:?}: nothing on stdout");
         assert!(stderr.starts_with("gearfault: error: "), "{stderr}");
         assert!(stderr.contains(fragment), "{args:?}: {stderr}");
@@ -154,14 +144,14 @@ fn info_reads_the_real_rig_recordings() {
             return;
         }
         let p = path.to_str().unwrap();
-        let out = gearfault(Path::new("."), &["info", p]);
-        assert_eq!(out.status.code(), Some(2));
+        let out = run_in(Path::new("."), &["info", p]);
+        assert_exit(&out, 2, "");
         assert!(text(&out.stderr).contains("--sample-rate"));
-        let out = gearfault(
+        let out = run_in(
             Path::new("."),
             &["info", p, "--sample-rate", "12800", "--json"],
         );
-        assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+        assert_exit(&out, 0, "");
         let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
         assert_eq!(v["samples"], rows);
         let names: Vec<&str> = v["channels"]

@@ -6,6 +6,9 @@ use gearfault::recording::{import_bytes, read_path, ImportOptions, RateSource, R
 use std::io::Write;
 use std::path::Path;
 
+mod common;
+use common::channel_names;
+
 fn import(
     name: &str,
     text: &str,
@@ -32,12 +35,7 @@ fn comma_header_and_preamble_rate() {
     let r = import("a.csv", text, &ImportOptions::default()).unwrap();
     assert_eq!(r.rate_source, RateSource::Preamble);
     assert_eq!(r.recording.sample_rate_hz, 12800.0);
-    let names: Vec<_> = r
-        .recording
-        .channels
-        .iter()
-        .map(|c| c.name.as_str())
-        .collect();
+    let names = channel_names(&r.recording);
     assert_eq!(names, ["x", "y", "z"]);
     assert_eq!(samples(&r, 0), [1.0, -4.5]);
     assert_eq!(samples(&r, 1), [2.0, 0.005]);
@@ -87,12 +85,7 @@ fn units_in_header_names_and_time_in_ms() {
 fn whitespace_bom_crlf_headerless() {
     let text = "\u{feff}  1.0   2.0  3.0\r\n4 5 6\r\n\r\n";
     let r = import("a.txt", text, &with_rate(512.0)).unwrap();
-    let names: Vec<_> = r
-        .recording
-        .channels
-        .iter()
-        .map(|c| c.name.as_str())
-        .collect();
+    let names = channel_names(&r.recording);
     assert_eq!(
         names,
         ["x", "y", "z"],
@@ -222,12 +215,7 @@ fn channel_selection_by_name_and_index() {
         ..Default::default()
     };
     let r = import("a.csv", "time,x,y,z\n0,1,2,3\n0.1,4,5,6\n", &options).unwrap();
-    let names: Vec<_> = r
-        .recording
-        .channels
-        .iter()
-        .map(|c| c.name.as_str())
-        .collect();
+    let names = channel_names(&r.recording);
     assert_eq!(
         names,
         ["z", "x"],
@@ -366,7 +354,7 @@ fn real_nrel_rig_recordings_import() {
             "{err}"
         );
         let r = read_path(&path, &with_rate(12_800.0)).unwrap();
-        let names: Vec<_> = r.channels.iter().map(|c| c.name.as_str()).collect();
+        let names = channel_names(&r);
         assert_eq!(names, ["a1", "a2", "a3", "a4"]);
         assert_eq!(r.len_samples(), rows, "{file}");
         if !first[0].is_nan() {

@@ -7,6 +7,9 @@ use gearfault::recording::{
 };
 use std::path::Path;
 
+mod common;
+use common::channel_names;
+
 const PCM: u16 = 1;
 const IEEE_FLOAT: u16 = 3;
 const EXTENSIBLE: u16 = 0xFFFE;
@@ -109,12 +112,7 @@ fn pcm24_extensible_triaxial_named_xyz_with_scale() {
         "{}",
         r.format
     );
-    let names: Vec<_> = r
-        .recording
-        .channels
-        .iter()
-        .map(|c| c.name.as_str())
-        .collect();
+    let names = channel_names(&r.recording);
     assert_eq!(names, ["x", "y", "z"]);
     let full = f64::from(1 << 23);
     for (k, c) in r.recording.channels.iter().enumerate() {

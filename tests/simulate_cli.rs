@@ -4,11 +4,9 @@ use gearfault::gearbox::Gearbox;
 use gearfault::model::recording::{BenchRecordingOptions, RecordingPlan};
 use gearfault::model::synthesis::{NoiseSpec, SynthesisOptions};
 use gearfault::model::{GearModel, ModelParams, Speed, ToothFault};
-use std::process::Command;
 
-fn gearfault() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_gearfault"))
-}
+mod common;
+use common::{assert_exit, gearfault, output_ok};
 
 /// What the binary writes equals the library's recording for the same
 /// case, sample for sample (CSV round-trips f64 exactly), and `info` reads it.
@@ -16,24 +14,19 @@ fn gearfault() -> Command {
 fn csv_output_equals_the_library_recording_and_info_reads_it() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("r.csv");
-    let run = gearfault()
-        .args(["simulate", "--input-rpm", "40", "--fault-degree", "0.3"])
-        .args([
-            "--duration",
-            "3",
-            "--noise-rms",
-            "0.004",
-            "--seed",
-            "9",
-            "-o",
-        ])
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
+    let run = output_ok(
+        gearfault()
+            .args(["simulate", "--input-rpm", "40", "--fault-degree", "0.3"])
+            .args([
+                "--duration",
+                "3",
+                "--noise-rms",
+                "0.004",
+                "--seed",
+                "9",
+                "-o",
+            ])
+            .arg(&out),
     );
     let stdout = String::from_utf8_lossy(&run.stdout);
     assert!(
@@ -62,8 +55,7 @@ fn csv_output_equals_the_library_recording_and_info_reads_it() {
     assert_eq!(back.sample_rate_hz, 512.0);
     assert_eq!(back.channels, expected.channels);
 
-    let info = gearfault().arg("info").arg(&out).output().unwrap();
-    assert!(info.status.success());
+    let info = output_ok(gearfault().arg("info").arg(&out));
     let text = String::from_utf8_lossy(&info.stdout);
     assert!(text.contains("samples:     1536"), "{text}");
     assert!(text.contains("fault_degree: 0.3"), "{text}");
@@ -77,24 +69,19 @@ fn same_arguments_give_the_same_bytes() {
         let mut files = Vec::new();
         for (i, seed) in ["1", "1", "2"].iter().enumerate() {
             let out = dir.path().join(format!("r{i}.{ext}"));
-            let run = gearfault()
-                .args([
-                    "simulate",
-                    "--duration",
-                    "2",
-                    "--fault-degree",
-                    "0.4",
-                    "--seed",
-                    seed,
-                ])
-                .arg("-o")
-                .arg(&out)
-                .output()
-                .unwrap();
-            assert!(
-                run.status.success(),
-                "{}",
-                String::from_utf8_lossy(&run.stderr)
+            output_ok(
+                gearfault()
+                    .args([
+                        "simulate",
+                        "--duration",
+                        "2",
+                        "--fault-degree",
+                        "0.4",
+                        "--seed",
+                        seed,
+                    ])
+                    .arg("-o")
+                    .arg(&out),
             );
             files.push(std::fs::read(&out).unwrap());
         }
@@ -122,17 +109,12 @@ fn same_arguments_give_the_same_bytes() {
 fn states_and_recording_together() {
     let dir = tempfile::tempdir().unwrap();
     let (s, r) = (dir.path().join("s.csv"), dir.path().join("r.csv"));
-    let run = gearfault()
-        .args(["simulate", "--duration", "1", "--states"])
-        .arg(&s)
-        .arg("-o")
-        .arg(&r)
-        .output()
-        .unwrap();
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
+    output_ok(
+        gearfault()
+            .args(["simulate", "--duration", "1", "--states"])
+            .arg(&s)
+            .arg("-o")
+            .arg(&r),
     );
     assert!(s.exists() && r.exists());
     let rec = gearfault::recording::read_path(&r, &Default::default()).unwrap();
@@ -164,7 +146,7 @@ fn bad_recording_flags_exit_2_and_write_nothing() {
             .args(&args)
             .output()
             .unwrap();
-        assert_eq!(run.status.code(), Some(2), "{args:?}");
+        assert_exit(&run, 2, &format!("{args:?}"));
         let err = String::from_utf8_lossy(&run.stderr);
         assert!(err.contains(needle), "{args:?}: {err}");
         assert!(run.stdout.is_empty(), "{args:?}");
@@ -175,6 +157,6 @@ fn bad_recording_flags_exit_2_and_write_nothing() {
         .arg(dir.path().join("r.xyz"))
         .output()
         .unwrap();
-    assert_eq!(run.status.code(), Some(2));
+    assert_exit(&run, 2, "");
     assert!(String::from_utf8_lossy(&run.stderr).contains("extension"));
 }

@@ -6,87 +6,23 @@ use gearfault::diagnose::regime::{steady_forces, RegimeKind};
 use gearfault::diagnose::validate::{validate, ModelCache, ValidationOptions};
 use gearfault::diagnose::{diagnose, DiagnoseOptions, Verdict};
 use gearfault::gearbox::Gearbox;
-use gearfault::model::synthesis::{
-    MeshForceSeries, NoiseSpec, Provenance, SynthesisOptions, Synthesiser,
-};
+use gearfault::model::synthesis::NoiseSpec;
 use gearfault::model::{
-    mesh_forces_on_grid, GearModel, ModelParams, Speed, ToothFault, UniformGrid, SYNTHESIS_RTOL,
+    mesh_forces_on_grid, GearModel, ModelParams, Speed, ToothFault, UniformGrid,
 };
 use gearfault::recording::Recording;
 
-/// Test operating point: short records keep the file fast.
-const SPEED_RPM: f64 = 60.0;
-const FS_HZ: f64 = 512.0;
-const DURATION_S: f64 = 20.0;
-/// Force rate: 8 x 512 Hz, as the populations use.
-const FORCE_RATE_HZ: f64 = 4096.0;
-/// Transient before the record of the reference simulations, s (hundreds of
-/// decay times of the slowest mode).
-const TRANSIENT_S: f64 = 1.5;
+mod common;
+use common::{model_recording, Spec, DURATION_S, FORCE_RATE_HZ, FS_HZ, SPEED_RPM};
 
-struct Spec {
-    fault: Option<ToothFault>,
-    speed: Speed,
-    fs_hz: f64,
-    duration_s: f64,
-    seed: u64,
-}
-
-/// Full simulation + synthesis with the sensor's default noise.
-fn model_recording(gb: &Gearbox, s: &Spec) -> Recording {
-    let params = ModelParams::from_gearbox(gb).unwrap();
-    let model = GearModel::new(params, s.speed, s.fault).unwrap();
-    let force_rate = s.fs_hz * (FORCE_RATE_HZ / s.fs_hz).ceil().max(4.0);
-    let synth = Synthesiser::new(
-        gb.sensor.as_ref().unwrap(),
-        &SynthesisOptions {
-            output_rate_hz: Some(s.fs_hz),
-            noise: NoiseSpec::SensorDefault,
-            seed: s.seed,
-            ..Default::default()
-        },
-        force_rate,
-    )
-    .unwrap();
-    let n_out = (s.fs_hz * s.duration_s).round() as usize;
-    let n_in = synth.input_len_for(n_out);
-    let grid = UniformGrid {
-        start_s: TRANSIENT_S,
-        step_s: 1.0 / force_rate,
-        len: n_in,
-    };
-    let mut f12 = vec![0.0; n_in];
-    let mut f34 = vec![0.0; n_in];
-    mesh_forces_on_grid(
-        &model,
-        &grid,
-        model.tolerances(SYNTHESIS_RTOL, 1e-8),
-        &mut f12,
-        &mut f34,
-    )
-    .unwrap();
-    let mut rec = synth
-        .run(
-            &MeshForceSeries {
-                sample_rate_hz: force_rate,
-                start_time_s: TRANSIENT_S,
-                stage_forces_n: vec![f12, f34],
-            },
-            &Provenance::default(),
-        )
-        .unwrap();
-    for c in &mut rec.channels {
-        c.samples.truncate(n_out);
-    }
-    rec
-}
-
+/// A recording at the test operating point with the sensor's default noise.
 fn bench_spec(fault: Option<ToothFault>, seed: u64) -> Spec {
     Spec {
         fault,
         speed: Speed::InputRpm(SPEED_RPM),
         fs_hz: FS_HZ,
         duration_s: DURATION_S,
+        noise: NoiseSpec::SensorDefault,
         seed,
     }
 }
@@ -333,6 +269,7 @@ fn chaotic_operating_point_gets_low_confidence() {
         speed: Speed::InputRpm(speed_rpm),
         fs_hz: 2048.0,
         duration_s: 2.0,
+        noise: NoiseSpec::SensorDefault,
         seed: 5,
     };
     let rec = model_recording(&gb, &spec);

@@ -10,70 +10,31 @@ use gearfault::diagnose::population::add_noise;
 use gearfault::diagnose::validate::{validate, ModelCache, ValidationOptions};
 use gearfault::diagnose::{diagnose_with, DiagnoseOptions, Verdict};
 use gearfault::gearbox::Gearbox;
-use gearfault::model::synthesis::{
-    MeshForceSeries, NoiseSpec, Provenance, SynthesisOptions, Synthesiser,
-};
-use gearfault::model::{
-    mesh_forces_on_grid, GearModel, ModelParams, Speed, ToothFault, UniformGrid, SYNTHESIS_RTOL,
-};
+use gearfault::model::synthesis::{NoiseSpec, SynthesisOptions};
+use gearfault::model::{Speed, ToothFault};
 use gearfault::recording::Recording;
 use gearfault::spectrum::SpectrumPlanner;
 
-const SPEED_RPM: f64 = 60.0;
-const FS_HZ: f64 = 512.0;
-const DURATION_S: f64 = 20.0;
-const FORCE_RATE_HZ: f64 = 4096.0;
-const TRANSIENT_S: f64 = 1.5;
+mod common;
+use common::{model_recording, Spec, DURATION_S, FS_HZ, SPEED_RPM};
+
 /// Fresh seeds start here (the populations use POPULATION_SEED + small offsets).
 const FRESH_SEED: u64 = 5_000_000;
 
+/// A noise-free full simulation at the test operating point (fresh noise is
+/// added by the caller).
 fn clean(gb: &Gearbox, fault: Option<ToothFault>) -> Recording {
-    let model = GearModel::new(
-        ModelParams::from_gearbox(gb).unwrap(),
-        Speed::InputRpm(SPEED_RPM),
-        fault,
-    )
-    .unwrap();
-    let synth = Synthesiser::new(
-        gb.sensor.as_ref().unwrap(),
-        &SynthesisOptions {
-            output_rate_hz: Some(FS_HZ),
+    model_recording(
+        gb,
+        &Spec {
+            fault,
+            speed: Speed::InputRpm(SPEED_RPM),
+            fs_hz: FS_HZ,
+            duration_s: DURATION_S,
             noise: NoiseSpec::Off,
-            ..Default::default()
+            seed: SynthesisOptions::default().seed,
         },
-        FORCE_RATE_HZ,
     )
-    .unwrap();
-    let n_out = (FS_HZ * DURATION_S) as usize;
-    let n_in = synth.input_len_for(n_out);
-    let grid = UniformGrid {
-        start_s: TRANSIENT_S,
-        step_s: 1.0 / FORCE_RATE_HZ,
-        len: n_in,
-    };
-    let (mut a, mut b) = (vec![0.0; n_in], vec![0.0; n_in]);
-    mesh_forces_on_grid(
-        &model,
-        &grid,
-        model.tolerances(SYNTHESIS_RTOL, 1e-8),
-        &mut a,
-        &mut b,
-    )
-    .unwrap();
-    let mut rec = synth
-        .run(
-            &MeshForceSeries {
-                sample_rate_hz: FORCE_RATE_HZ,
-                start_time_s: TRANSIENT_S,
-                stage_forces_n: vec![a, b],
-            },
-            &Provenance::default(),
-        )
-        .unwrap();
-    rec.channels
-        .iter_mut()
-        .for_each(|c| c.samples.truncate(n_out));
-    rec
 }
 
 struct Rates {
