@@ -10,22 +10,27 @@
 //!   unclassified|failed), period, distinct_points, zero_one_k, steps, error`.
 //! - `--plot OUT.svg|png`: the diagram, healthy and faulty side by side.
 
+use super::model_args::{params_with_preset, ModelArgs};
 use crate::error::{Error, ExitStatus};
-use crate::gearbox::Gearbox;
 use crate::model::bifurcation::{
     bifurcation_sweep, BifurcationOptions, BifurcationPoint, SweepVariable,
 };
 use crate::model::orbit::{OrbitClass, Strobe};
-use crate::model::{ModelParams, Preset, Span, ToothFault};
+use crate::model::Span;
 use crate::report::plots::{self, Series, SeriesStyle};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::path::{Path, PathBuf};
 
 /// Plot size, pixels.
 const PLOT_SIZE_PX: (u32, u32) = (1400, 600);
+/// `--fault-degree` help: in a sweep the degree also decides whether a
+/// faulty sweep runs beside the healthy one.
+const FAULT_DEGREE_HELP: &str =
+    "Fault degree alpha of the faulty sweep; > 0 sweeps healthy and faulty";
 
 /// Arguments of `gearfault bifurcate`.
 #[derive(Debug, clap::Args)]
+#[command(mut_arg("fault_degree", |a| a.help(FAULT_DEGREE_HELP)))]
 pub struct Args {
     /// First value of the swept variable.
     #[arg(long, value_name = "X", default_value_t = 0.1)]
@@ -39,18 +44,10 @@ pub struct Args {
     /// Swept variable: omega1 (dimensionless) or rpm (input speed, r/min).
     #[arg(long, value_name = "V", default_value = "omega1")]
     pub variable: String,
-    /// Fault degree alpha of the faulty sweep; > 0 sweeps healthy and faulty.
-    #[arg(long, value_name = "A", default_value_t = 0.0)]
-    pub fault_degree: f64,
-    /// Number of the faulty gear (default: the second stage's pinion, gear 3).
-    #[arg(long, value_name = "N")]
-    pub fault_gear: Option<u32>,
-    /// Gearbox file (default: the compiled-in seed bench).
-    #[arg(long, value_name = "GEARBOX.json")]
-    pub gearbox: Option<PathBuf>,
-    /// Named parameter set: `paper-damping`.
-    #[arg(long, value_name = "NAME")]
-    pub preset: Option<String>,
+    /// `--fault-degree` (here: of the faulty sweep), `--fault-gear`,
+    /// `--gearbox`, `--preset`.
+    #[command(flatten)]
+    pub model: ModelArgs,
     /// Transient per point, T1.
     #[arg(long, value_name = "N", default_value_t = crate::model::bifurcation::DEFAULT_BIFURCATION_TRANSIENT_T1)]
     pub transient_periods: f64,
@@ -98,17 +95,8 @@ pub fn run(args: Args) -> Result<ExitStatus, Error> {
             args.strobe
         ))
     })?;
-    let gearbox = match &args.gearbox {
-        Some(path) => Gearbox::from_path(path)?,
-        None => Gearbox::seed_bench(),
-    };
-    let mut params = ModelParams::from_gearbox(&gearbox)?;
-    if let Some(name) = &args.preset {
-        Preset::from_name(name)
-            .ok_or_else(|| Error::Usage(format!("--preset {name}: unknown preset")))?
-            .apply(&mut params);
-    }
-    let fault_gear = args.fault_gear.unwrap_or(params.gear_numbers[2]);
+    let gearbox = args.model.load_gearbox()?;
+    let params = params_with_preset(&gearbox, args.model.preset.as_deref())?;
     let options = BifurcationOptions {
         from: args.from,
         to: args.to,
@@ -117,7 +105,7 @@ pub fn run(args: Args) -> Result<ExitStatus, Error> {
         transient: Span::MeshPeriods(args.transient_periods),
         record: Span::MeshPeriods(args.record_periods),
         strobe,
-        fault: (args.fault_degree > 0.0).then(|| ToothFault::new(fault_gear, args.fault_degree)),
+        fault: (args.model.fault_degree > 0.0).then(|| args.model.fault(&params)),
         rtol: args.rtol,
         transient_rtol: args.transient_rtol,
         ..BifurcationOptions::default()
@@ -148,7 +136,7 @@ pub fn run(args: Args) -> Result<ExitStatus, Error> {
         )];
         if options.fault.is_some() {
             series.push(population(
-                &format!("faulty (\u{3b1} = {})", args.fault_degree),
+                &format!("faulty (\u{3b1} = {})", args.model.fault_degree),
                 &points,
                 true,
                 SeriesStyle::Faulty,

@@ -10,6 +10,7 @@ pub mod bifurcate;
 pub mod denoise;
 pub mod diagnose;
 pub mod info;
+mod model_args;
 pub mod orbit;
 pub mod simulate;
 pub mod spectrum;

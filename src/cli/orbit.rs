@@ -1,8 +1,8 @@
 //! `gearfault orbit`: one operating point of the model as a dynamical
 //! system (period, Lyapunov exponent, 0-1 test, rms), with plots.
 
+use super::model_args::{build_model_from, ModelArgs, ModelChoice};
 use crate::error::{Error, ExitStatus};
-use crate::gearbox::Gearbox;
 use crate::model::analysis::{dimensionless_spectrum, omega_to_dimensionless_freq};
 use crate::model::orbit::{analyse_orbit, OrbitAnalysis, OrbitOptions, OrbitSeries, Strobe};
 use crate::model::{GearModel, Span};
@@ -28,18 +28,9 @@ pub struct Args {
     /// Input shaft speed, r/min, instead of --omega1.
     #[arg(long, value_name = "R")]
     pub input_rpm: Option<f64>,
-    /// Tooth-fault degree alpha (0 = healthy).
-    #[arg(long, value_name = "A", default_value_t = 0.0)]
-    pub fault_degree: f64,
-    /// Number of the faulty gear (default: gear 3 on the bench, the second stage's pinion).
-    #[arg(long, value_name = "N")]
-    pub fault_gear: Option<u32>,
-    /// Gearbox file (default: the compiled-in seed bench).
-    #[arg(long, value_name = "GEARBOX.json")]
-    pub gearbox: Option<PathBuf>,
-    /// Named parameter set: `paper-damping` (MODEL.md section 5).
-    #[arg(long, value_name = "NAME")]
-    pub preset: Option<String>,
+    /// `--fault-degree`, `--fault-gear`, `--gearbox`, `--preset`.
+    #[command(flatten)]
+    pub model: ModelArgs,
     /// Transient, stage-1 mesh periods T1 (default 3000 healthy, 6000 faulty).
     #[arg(long, value_name = "N")]
     pub transient_periods: Option<f64>,
@@ -80,11 +71,17 @@ pub fn run(args: Args) -> Result<ExitStatus, Error> {
             args.strobe
         ))
     })?;
-    let gearbox = match &args.gearbox {
-        Some(path) => Gearbox::from_path(path)?,
-        None => Gearbox::seed_bench(),
-    };
-    let model = build_model(&args, &gearbox)?;
+    let gearbox = args.model.load_gearbox()?;
+    let model = build_model_from(
+        &ModelChoice {
+            model: &args.model,
+            input_torque_n_m: None,
+            input_rpm: args.input_rpm,
+            omega1: args.omega1,
+            stiffness_harmonics: None,
+        },
+        &gearbox,
+    )?;
     let options = OrbitOptions {
         transient: args.transient_periods.map(Span::MeshPeriods),
         record: Span::MeshPeriods(args.record_periods),
@@ -112,20 +109,6 @@ pub fn run(args: Args) -> Result<ExitStatus, Error> {
         write_plots(&model, &analysis, dir)?;
     }
     Ok(ExitStatus::Pass)
-}
-
-fn build_model(args: &Args, gearbox: &Gearbox) -> Result<GearModel, Error> {
-    super::simulate::build_model_from(
-        &super::simulate::ModelChoice {
-            preset: args.preset.as_deref(),
-            input_rpm: args.input_rpm,
-            omega1: args.omega1,
-            fault_gear: args.fault_gear,
-            fault_degree: args.fault_degree,
-            ..Default::default()
-        },
-        gearbox,
-    )
 }
 
 /// The `--json` report: [`OrbitAnalysis`]'s fields (class as

@@ -2,14 +2,12 @@
 //! and/or a synthetic accelerometer recording (`-o OUT.csv|OUT.wav`, through
 //! [`crate::model::recording`]).
 
+use super::model_args::{build_model_from, ModelArgs, ModelChoice};
 use crate::error::{Error, ExitStatus};
 use crate::gearbox::Gearbox;
 use crate::model::recording::{BenchRecordingOptions, RecordingPlan, DEFAULT_INTERNAL_RATE_FACTOR};
 use crate::model::synthesis::{NoiseSpec, SynthesisOptions};
-use crate::model::{
-    simulate, GearModel, ModelParams, Preset, SimulationOptions, Span, Speed, StiffnessShape,
-    ToothFault, Trajectory,
-};
+use crate::model::{simulate, GearModel, SimulationOptions, Span, Trajectory};
 use std::path::{Path, PathBuf};
 
 /// Arguments of `gearfault simulate` (boxed: the flag set is large and the
@@ -31,9 +29,6 @@ pub struct Flags {
     /// Write a synthetic accelerometer recording (CSV or WAV by extension).
     #[arg(short = 'o', long = "output", value_name = "OUT.csv|OUT.wav")]
     pub output: Option<PathBuf>,
-    /// Gearbox file (default: the compiled-in seed bench, data/bench-gearbox.json).
-    #[arg(long, value_name = "GEARBOX.json")]
-    pub gearbox: Option<PathBuf>,
     /// Input shaft speed, r/min (default: the gearbox file's operating point).
     #[arg(long, value_name = "R", conflicts_with = "omega1")]
     pub input_rpm: Option<f64>,
@@ -43,12 +38,9 @@ pub struct Flags {
     /// Input torque, N m (default: the gearbox file's; output torque follows).
     #[arg(long, value_name = "NM")]
     pub input_torque: Option<f64>,
-    /// Tooth-fault degree alpha, fraction of the mesh stiffness lost (0 = healthy).
-    #[arg(long, value_name = "A", default_value_t = 0.0)]
-    pub fault_degree: f64,
-    /// Number of the faulty gear (default: the second stage's driving gear, gear 3 on the bench).
-    #[arg(long, value_name = "N")]
-    pub fault_gear: Option<u32>,
+    /// `--fault-degree`, `--fault-gear`, `--gearbox`, `--preset`.
+    #[command(flatten)]
+    pub model: ModelArgs,
     /// Recorded duration, s.
     #[arg(long, value_name = "S", default_value_t = 50.0)]
     pub duration: f64,
@@ -59,9 +51,6 @@ pub struct Flags {
     /// recordings: the gearbox file's acquisition rate).
     #[arg(long, value_name = "HZ")]
     pub rate: Option<f64>,
-    /// Named parameter set: `paper-damping` (MODEL.md section 5).
-    #[arg(long, value_name = "NAME")]
-    pub preset: Option<String>,
     /// Rectangular-wave mesh stiffness with this many Fourier harmonics
     /// (default: the first harmonic only).
     #[arg(long, value_name = "N")]
@@ -97,10 +86,7 @@ pub fn run(args: Args) -> Result<ExitStatus, Error> {
             "simulate: give --states OUT.csv and/or -o OUT.csv|OUT.wav".into(),
         ));
     }
-    let gearbox = match &args.gearbox {
-        Some(path) => Gearbox::from_path(path)?,
-        None => Gearbox::seed_bench(),
-    };
+    let gearbox = args.model.load_gearbox()?;
     let model = build_model(&args, &gearbox)?;
     // Plan the recording first: bad synthesis options fail before any work.
     let plan = match &args.output {
@@ -199,74 +185,14 @@ pub fn recording_plan(args: &Flags, gearbox: &Gearbox) -> Result<RecordingPlan, 
 pub fn build_model(args: &Flags, gearbox: &Gearbox) -> Result<GearModel, Error> {
     build_model_from(
         &ModelChoice {
-            preset: args.preset.as_deref(),
+            model: &args.model,
             input_torque_n_m: args.input_torque,
             input_rpm: args.input_rpm,
             omega1: args.omega1,
-            fault_gear: args.fault_gear,
-            fault_degree: args.fault_degree,
             stiffness_harmonics: args.stiffness_harmonics,
         },
         gearbox,
     )
-}
-
-/// The model-selecting flags shared by `simulate`, `orbit` and `bifurcate`.
-#[derive(Debug, Clone, Copy, Default)]
-pub struct ModelChoice<'a> {
-    /// `--preset` name.
-    pub preset: Option<&'a str>,
-    /// `--input-torque`, N m.
-    pub input_torque_n_m: Option<f64>,
-    /// `--input-rpm`, r/min.
-    pub input_rpm: Option<f64>,
-    /// `--omega1` (dimensionless); wins over `input_rpm`.
-    pub omega1: Option<f64>,
-    /// `--fault-gear`; default the middle-speed pinion (the third gear).
-    pub fault_gear: Option<u32>,
-    /// `--fault-degree` (dimensionless, 0 = healthy).
-    pub fault_degree: f64,
-    /// `--stiffness-harmonics`: rectangular-wave stiffness with N harmonics.
-    pub stiffness_harmonics: Option<usize>,
-}
-
-/// Builds the model a [`ModelChoice`] selects, defaults from the gearbox file.
-///
-/// # Errors
-/// [`Error::Usage`] for an unknown preset or a missing speed; model errors
-/// for a gearbox the model cannot take or a bad fault.
-pub fn build_model_from(choice: &ModelChoice, gearbox: &Gearbox) -> Result<GearModel, Error> {
-    let mut params = ModelParams::from_gearbox(gearbox)?;
-    if let Some(name) = choice.preset {
-        let preset = Preset::from_name(name).ok_or_else(|| {
-            Error::Usage(format!(
-                "--preset {name}: unknown preset (expected paper-damping or gearbox)"
-            ))
-        })?;
-        preset.apply(&mut params);
-    }
-    if let Some(t) = choice.input_torque_n_m {
-        params.input_torque_n_m = t;
-    }
-    let speed = match (choice.input_rpm, choice.omega1) {
-        (_, Some(w)) => Speed::Omega1(w),
-        (Some(n), None) => Speed::InputRpm(n),
-        (None, None) => match &gearbox.operating_point {
-            Some(op) => Speed::InputRpm(op.input_speed_rpm),
-            None => {
-                return Err(Error::Usage(
-                    "give --input-rpm or --omega1 (the gearbox file has no operating point)".into(),
-                ))
-            }
-        },
-    };
-    let fault_gear = choice.fault_gear.unwrap_or(params.gear_numbers[2]);
-    let fault = Some(ToothFault::new(fault_gear, choice.fault_degree));
-    let mut model = GearModel::new(params, speed, fault)?;
-    if let Some(harmonics) = choice.stiffness_harmonics {
-        model = model.with_stiffness_shape(StiffnessShape::RectangularWave { harmonics })?;
-    }
-    Ok(model)
 }
 
 /// Writes a trajectory as CSV (shortest round-trip decimal numbers), atomically.
