@@ -1098,11 +1098,8 @@ fn draw_line<DB: DrawingBackend>(
     let title = plot.title.as_str();
     let err = |e: DrawingAreaErrorKind<DB::ErrorType>| backend(title, e);
     let (x, y) = (prepared.x, prepared.y);
-    let mut chart = ChartBuilder::on(root)
+    let mut chart = chart_builder(root)
         .caption(title, (FONT_FAMILY, TITLE_FONT_PX))
-        .margin(MARGIN_PX)
-        .x_label_area_size(X_LABEL_AREA_PX)
-        .y_label_area_size(Y_LABEL_AREA_PX)
         .build_cartesian_2d(x.0..x.1, y.0..y.1)
         .map_err(err)?;
     let x_span = x.1 - x.0;
@@ -1115,19 +1112,7 @@ fn draw_line<DB: DrawingBackend>(
             tick_label(*v, y_span)
         }
     };
-    chart
-        .configure_mesh()
-        .x_desc(plot.x_label.as_str())
-        .y_desc(plot.y_label.as_str())
-        .x_label_formatter(&x_fmt)
-        .y_label_formatter(&y_fmt)
-        .label_style((FONT_FAMILY, TICK_FONT_PX))
-        .axis_desc_style((FONT_FAMILY, AXIS_FONT_PX))
-        .bold_line_style(palette::GRID_BOLD)
-        .light_line_style(palette::GRID)
-        .max_light_lines(1)
-        .draw()
-        .map_err(err)?;
+    draw_mesh(&mut chart, &plot.x_label, &plot.y_label, &x_fmt, &y_fmt).map_err(err)?;
 
     // Markers first (under the data), in x order of the plot's list.
     let (x_px_range, y_px_range) = chart.plotting_area().get_pixel_range();
@@ -1261,14 +1246,7 @@ fn draw_line<DB: DrawingBackend>(
             );
         }
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .label_font((FONT_FAMILY, LEGEND_FONT_PX))
-        .background_style(WHITE.mix(0.9))
-        .border_style(palette::GRID_BOLD)
-        .draw()
-        .map_err(err)?;
+    draw_legend(&mut chart).map_err(err)?;
     Ok(lines)
 }
 
@@ -1277,6 +1255,55 @@ type Chart<'a, DB> = ChartContext<
     DB,
     Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
 >;
+
+/// A chart on `area` with the margin and tick-label areas every plot uses
+/// (the caller adds the caption).
+fn chart_builder<'a, 'b, DB: DrawingBackend>(
+    area: &'a DrawingArea<DB, Shift>,
+) -> ChartBuilder<'a, 'b, DB> {
+    let mut builder = ChartBuilder::on(area);
+    builder
+        .margin(MARGIN_PX)
+        .x_label_area_size(X_LABEL_AREA_PX)
+        .y_label_area_size(Y_LABEL_AREA_PX);
+    builder
+}
+
+/// Axis titles, tick labels (`x_fmt`, `y_fmt`) and grid, styled alike on
+/// line and scatter plots.
+fn draw_mesh<'a, DB: DrawingBackend + 'a>(
+    chart: &mut Chart<'a, DB>,
+    x_label: &str,
+    y_label: &str,
+    x_fmt: &dyn Fn(&f64) -> String,
+    y_fmt: &dyn Fn(&f64) -> String,
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    chart
+        .configure_mesh()
+        .x_desc(x_label)
+        .y_desc(y_label)
+        .x_label_formatter(x_fmt)
+        .y_label_formatter(y_fmt)
+        .label_style((FONT_FAMILY, TICK_FONT_PX))
+        .axis_desc_style((FONT_FAMILY, AXIS_FONT_PX))
+        .bold_line_style(palette::GRID_BOLD)
+        .light_line_style(palette::GRID)
+        .max_light_lines(1)
+        .draw()
+}
+
+/// The legend of the series labelled so far, in the upper right corner.
+fn draw_legend<'a, DB: DrawingBackend + 'a>(
+    chart: &mut Chart<'a, DB>,
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .label_font((FONT_FAMILY, LEGEND_FONT_PX))
+        .background_style(WHITE.mix(0.9))
+        .border_style(palette::GRID_BOLD)
+        .draw()
+}
 
 /// Draws `pts` as the style's shape (radius <= 1: single pixels).
 fn draw_shapes<'a, 'c, DB: DrawingBackend + 'a>(
@@ -1392,11 +1419,7 @@ fn draw_scatter<DB: DrawingBackend>(
     for (area, indices, caption) in panels {
         let side_by_side = caption.is_some();
         let caption_colour = prepared.series[indices[0]].0.style.colour();
-        let mut builder = ChartBuilder::on(&area);
-        builder
-            .margin(MARGIN_PX)
-            .x_label_area_size(X_LABEL_AREA_PX)
-            .y_label_area_size(Y_LABEL_AREA_PX);
+        let mut builder = chart_builder(&area);
         match &caption {
             Some(c) => {
                 builder.caption(
@@ -1412,32 +1435,13 @@ fn draw_scatter<DB: DrawingBackend>(
         let mut chart = builder
             .build_cartesian_2d(x.0..x.1, y.0..y.1)
             .map_err(err)?;
-        chart
-            .configure_mesh()
-            .x_desc(plot.x_label.as_str())
-            .y_desc(plot.y_label.as_str())
-            .x_label_formatter(&x_fmt)
-            .y_label_formatter(&y_fmt)
-            .label_style((FONT_FAMILY, TICK_FONT_PX))
-            .axis_desc_style((FONT_FAMILY, AXIS_FONT_PX))
-            .bold_line_style(palette::GRID_BOLD)
-            .light_line_style(palette::GRID)
-            .max_light_lines(1)
-            .draw()
-            .map_err(err)?;
+        draw_mesh(&mut chart, &plot.x_label, &plot.y_label, &x_fmt, &y_fmt).map_err(err)?;
         for &i in &indices {
             let (s, pts) = &prepared.series[i];
             draw_points(&mut chart, s, pts, plot.point_radius_px, title)?;
         }
         if !side_by_side {
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::UpperRight)
-                .label_font((FONT_FAMILY, LEGEND_FONT_PX))
-                .background_style(WHITE.mix(0.9))
-                .border_style(palette::GRID_BOLD)
-                .draw()
-                .map_err(err)?;
+            draw_legend(&mut chart).map_err(err)?;
         }
     }
     Ok(())
