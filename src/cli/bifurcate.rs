@@ -10,12 +10,12 @@
 //!   unclassified|failed), period, distinct_points, zero_one_k, steps, error`.
 //! - `--plot OUT.svg|png`: the diagram, healthy and faulty side by side.
 
-use super::model_args::{params_with_preset, ModelArgs};
+use super::model_args::{params_with_preset, parse_strobe, ModelArgs};
 use crate::error::{Error, ExitStatus};
 use crate::model::bifurcation::{
     bifurcation_sweep, BifurcationOptions, BifurcationPoint, SweepVariable,
 };
-use crate::model::orbit::{OrbitClass, Strobe};
+use crate::model::orbit::OrbitClass;
 use crate::model::Span;
 use crate::report::plots::{self, Series, SeriesStyle};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -89,12 +89,7 @@ pub fn run(args: Args) -> Result<ExitStatus, Error> {
             )))
         }
     };
-    let strobe = Strobe::from_name(&args.strobe).ok_or_else(|| {
-        Error::Usage(format!(
-            "--strobe {}: expected t2, t1, 4t1 or 60t1",
-            args.strobe
-        ))
-    })?;
+    let strobe = parse_strobe(&args.strobe)?;
     let gearbox = args.model.load_gearbox()?;
     let params = params_with_preset(&gearbox, args.model.preset.as_deref())?;
     let options = BifurcationOptions {

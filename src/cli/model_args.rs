@@ -1,9 +1,11 @@
 //! The model flags shared by `gearfault simulate`, `orbit` and `bifurcate`
 //! (`#[command(flatten)]` in each): which gearbox, which parameter preset,
-//! which tooth fault; and the model they select.
+//! which tooth fault; and the model they select. Also the `--strobe` name
+//! of `orbit` and `bifurcate`.
 
 use crate::error::Error;
 use crate::gearbox::Gearbox;
+use crate::model::orbit::Strobe;
 use crate::model::{GearModel, ModelParams, Preset, Speed, StiffnessShape, ToothFault};
 use std::path::PathBuf;
 
@@ -42,6 +44,15 @@ impl ModelArgs {
         let gear = self.fault_gear.unwrap_or(params.gear_numbers[2]);
         ToothFault::new(gear, self.fault_degree)
     }
+}
+
+/// The `--strobe` of `orbit` and `bifurcate` by name.
+///
+/// # Errors
+/// [`Error::Usage`] naming the valid strobes.
+pub fn parse_strobe(name: &str) -> Result<Strobe, Error> {
+    Strobe::from_name(name)
+        .ok_or_else(|| Error::Usage(format!("--strobe {name}: expected t2, t1, 4t1 or 60t1")))
 }
 
 /// The gearbox's model parameters with the named `--preset` applied.

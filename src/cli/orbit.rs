@@ -1,10 +1,10 @@
 //! `gearfault orbit`: one operating point of the model as a dynamical
 //! system (period, Lyapunov exponent, 0-1 test, rms), with plots.
 
-use super::model_args::{build_model_from, ModelArgs, ModelChoice};
+use super::model_args::{build_model_from, parse_strobe, ModelArgs, ModelChoice};
 use crate::error::{Error, ExitStatus};
 use crate::model::analysis::{dimensionless_spectrum, omega_to_dimensionless_freq};
-use crate::model::orbit::{analyse_orbit, OrbitAnalysis, OrbitOptions, OrbitSeries, Strobe};
+use crate::model::orbit::{analyse_orbit, OrbitAnalysis, OrbitOptions, OrbitSeries};
 use crate::model::{GearModel, Span};
 use crate::report::plots::{self, LinePlot, Marker, MarkerKind, Plot, Series, SeriesStyle};
 use std::path::{Path, PathBuf};
@@ -65,12 +65,7 @@ pub fn run(args: Args) -> Result<ExitStatus, Error> {
             "orbit: give --omega1 W or --input-rpm R".into(),
         ));
     }
-    let strobe = Strobe::from_name(&args.strobe).ok_or_else(|| {
-        Error::Usage(format!(
-            "--strobe {}: expected t2, t1, 4t1 or 60t1",
-            args.strobe
-        ))
-    })?;
+    let strobe = parse_strobe(&args.strobe)?;
     let gearbox = args.model.load_gearbox()?;
     let model = build_model_from(
         &ModelChoice {
