@@ -179,7 +179,7 @@ fn json_lines_to_stdout_keep_lines_on_stderr() {
 }
 
 #[test]
-fn sidecars_set_gearbox_rate_speed_and_label_and_override_flags() {
+fn sidecars_set_gearbox_rate_speed_and_label() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     std::fs::create_dir_all(d.join("rec")).unwrap();
@@ -199,19 +199,9 @@ fn sidecars_set_gearbox_rate_speed_and_label_and_override_flags() {
     .unwrap();
     write_csv(&d.join("rec/without.csv"), None, 22, true);
     // No --gearbox: the file with a sidecar runs, the other is an error
-    // naming it. --input-rpm 30 is overridden by the sidecar's 35.
-    let out = run(
-        d,
-        &[
-            "diagnose",
-            "rec",
-            "--no-model",
-            "--input-rpm",
-            "30",
-            "--json",
-            "out.jsonl",
-        ],
-    );
+    // naming it. No --input-rpm: the sidecar's 35 is used (a typed flag
+    // would win: tests/sidecar_precedence.rs).
+    let out = run(d, &["diagnose", "rec", "--no-model", "--json", "out.jsonl"]);
     let stdout = text(&out.stdout);
     let stderr = text(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{stdout}{stderr}");

@@ -11,10 +11,14 @@
 //! stdout carries only JSON Lines and the lines go to stderr.
 //!
 //! Exit status: 2 if any recording failed, else 1 if any fault, else 0.
-//! Per-recording settings come from sidecars ([`crate::diagnose::batch`]).
+//! Per-recording settings: a flag typed on the command line wins over the
+//! recording's sidecar, the sidecar over the built-in default; in a batch a
+//! flag applies to every recording ([`crate::diagnose::batch`]). None of
+//! these flags has a clap default, so an absent flag never hides a sidecar
+//! value.
 
 use crate::diagnose::batch::{
-    plan_jobs, run_batch, run_job, BatchDefaults, FileResult, Job, Outcome, Workspace,
+    plan_jobs, run_batch, run_job, BatchFlags, FileResult, Job, Outcome, Workspace,
 };
 use crate::diagnose::validate::ModelCache;
 use crate::diagnose::Verdict;
@@ -34,13 +38,18 @@ pub struct Args {
     #[arg(required = true, value_name = "PATHS")]
     pub paths: Vec<PathBuf>,
     /// Gearbox file (JSON), e.g. data/bench-gearbox.json; optional when
-    /// every recording's sidecar names one.
+    /// every recording's sidecar names one. When given it applies to every
+    /// recording and wins over each sidecar's "gearbox".
     #[arg(long)]
     pub gearbox: Option<PathBuf>,
-    /// Input shaft speed, r/min; estimated from the spectrum when absent.
+    /// Input shaft speed, r/min. When given it applies to every recording
+    /// and wins over each sidecar's "input_speed_rpm"; when absent, the
+    /// sidecar's, else estimated from the spectrum.
     #[arg(long)]
     pub input_rpm: Option<f64>,
-    /// Input torque for the model, N m; the gearbox file's when absent.
+    /// Input torque for the model, N m. When given it applies to every
+    /// recording and wins over each sidecar's "input_torque_n_m"; when
+    /// absent, the sidecar's, else the gearbox file's.
     #[arg(long)]
     pub input_torque: Option<f64>,
     /// Write the JSON report to PATH, or to stdout with '-' (one pretty
@@ -51,10 +60,15 @@ pub struct Args {
     /// directory (one report per recording plus index.html).
     #[arg(long)]
     pub report: Option<PathBuf>,
-    /// Sampling rate, Hz, for files that do not carry one.
+    /// Sampling rate, Hz. When given it applies to every recording and
+    /// wins over each sidecar's "sample_rate_hz" and over a rate line in
+    /// the file (a time column that disagrees is an error); when absent,
+    /// the sidecar's, else the file's own.
     #[arg(long)]
     pub sample_rate: Option<f64>,
-    /// Channels to keep, by name or 0-based index (comma-separated).
+    /// Channels to keep, by name or 0-based index (comma-separated). When
+    /// given they apply to every recording and win over each sidecar's
+    /// "channels"; when absent, the sidecar's, else all.
     #[arg(long, value_delimiter = ',')]
     pub channels: Vec<String>,
     /// Wavelet-denoise each channel first.
@@ -126,7 +140,9 @@ pub fn run(args: Args) -> Result<ExitStatus, Error> {
         return Err(Error::Usage("--jobs must be at least 1".into()));
     }
     let single = args.paths.len() == 1 && !args.paths[0].is_dir();
-    let defaults = BatchDefaults {
+    // Only what was typed: every setting field is an Option (or an empty
+    // list) without a clap default, so the sidecar decides the rest.
+    let flags = BatchFlags {
         gearbox: args.gearbox.clone(),
         sample_rate_hz: args.sample_rate,
         input_rpm: args.input_rpm,
@@ -135,7 +151,7 @@ pub fn run(args: Args) -> Result<ExitStatus, Error> {
         denoise: args.denoise,
         model: !args.no_model,
     };
-    let jobs = plan_jobs(&args.paths, &defaults)?;
+    let jobs = plan_jobs(&args.paths, &flags)?;
     let target = match &args.report {
         None => ReportTarget::None,
         Some(p) if single && !p.is_dir() => ReportTarget::File(p.clone()),

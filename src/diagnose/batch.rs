@@ -15,10 +15,17 @@
 //! `REC.gearfault.json` beside a recording `REC` (e.g.
 //! `h30hz0.csv.gz.gearfault.json`, format in [`crate::recording::sidecar`])
 //! sets that recording's gearbox file, sample rate, input speed, input
-//! torque and channels, overriding the command-line defaults for that file
-//! (a batch mixes gearboxes and rates; a flag given for all cannot know
-//! them); its note becomes the report's label. Paths are relative to the
-//! sidecar's folder; unknown keys are an error.
+//! torque and channels (a batch mixes gearboxes and rates); its note
+//! becomes the report's label. Paths are relative to the sidecar's folder;
+//! unknown keys are an error.
+//!
+//! Precedence, field by field ([`resolve_settings`], the same rule as the
+//! import path): **a flag typed explicitly on the command line wins over
+//! the sidecar; the sidecar wins over the built-in default** (the file's
+//! own rate, the estimated speed, the gearbox file's torque, all channels).
+//! A flag applies to every recording of the batch and wins over each one's
+//! sidecar; leave it out to let the sidecars decide. Where each value came
+//! from is in [`FileSettings::sources`].
 //!
 //! # Running
 //! [`run_batch`] runs the recordings on a rayon pool (one
@@ -46,7 +53,10 @@ pub const RECORDING_EXTENSIONS: [&str; 9] = [
     ".csv", ".txt", ".tsv", ".dat", ".wav", ".csv.gz", ".txt.gz", ".tsv.gz", ".dat.gz",
 ];
 
-pub use crate::recording::sidecar::{read_sidecar, sidecar_path, Sidecar, SIDECAR_SUFFIX};
+pub use crate::recording::sidecar::{
+    read_sidecar, resolve_settings, sidecar_path, RecordingSettings, SettingSource, SettingSources,
+    Sidecar, SIDECAR_SUFFIX,
+};
 
 /// Errors of the batch set-up, each naming the file.
 #[derive(Debug, thiserror::Error)]
@@ -121,9 +131,11 @@ pub fn expand_inputs(paths: &[PathBuf]) -> Vec<Result<PathBuf, BatchError>> {
     out
 }
 
-/// Command-line defaults for every recording (a sidecar overrides them).
+/// What the command line gave for every recording. The per-recording
+/// settings are only what the user typed (`None`/empty: flag absent); each
+/// wins over every recording's sidecar ([`resolve_settings`]).
 #[derive(Debug, Clone, Default, PartialEq)]
-pub struct BatchDefaults {
+pub struct BatchFlags {
     /// Gearbox file (`--gearbox`); required unless every sidecar names one.
     pub gearbox: Option<PathBuf>,
     /// `--sample-rate`, Hz.
@@ -138,6 +150,19 @@ pub struct BatchDefaults {
     pub denoise: bool,
     /// Model validation (not `--no-model`).
     pub model: bool,
+}
+
+impl BatchFlags {
+    /// The per-recording settings typed on the command line.
+    pub fn typed(&self) -> RecordingSettings {
+        RecordingSettings {
+            gearbox: self.gearbox.clone(),
+            sample_rate_hz: self.sample_rate_hz,
+            input_speed_rpm: self.input_rpm,
+            input_torque_n_m: self.input_torque_n_m,
+            channels: self.channels.clone(),
+        }
+    }
 }
 
 /// One recording's resolved settings.
@@ -157,6 +182,8 @@ pub struct FileSettings {
     pub label: Option<String>,
     /// Sidecar read, if any.
     pub sidecar: Option<PathBuf>,
+    /// Where the gearbox, rate, speed, torque and channels came from.
+    pub sources: SettingSources,
     /// Denoise first.
     pub denoise: bool,
     /// Run the model validation.
@@ -179,15 +206,15 @@ impl Job {
     }
 }
 
-/// Resolves every input's settings (sidecar over defaults), loading each
-/// gearbox file once.
+/// Resolves every input's settings ([`resolve_settings`]: explicit flag
+/// over sidecar over default), loading each gearbox file once.
 ///
 /// # Errors
-/// Only a broken default gearbox (`--gearbox`) is fatal; every per-file
-/// problem is in its [`Job::settings`].
-pub fn plan_jobs(paths: &[PathBuf], defaults: &BatchDefaults) -> Result<Vec<Job>, crate::Error> {
+/// Only a broken `--gearbox` (used by every recording) is fatal; every
+/// per-file problem is in its [`Job::settings`].
+pub fn plan_jobs(paths: &[PathBuf], flags: &BatchFlags) -> Result<Vec<Job>, crate::Error> {
     let mut gearboxes: BTreeMap<PathBuf, Arc<Gearbox>> = BTreeMap::new();
-    if let Some(g) = &defaults.gearbox {
+    if let Some(g) = &flags.gearbox {
         gearboxes.insert(g.clone(), Arc::new(Gearbox::from_path(g)?));
     }
     let mut jobs = Vec::new();
@@ -208,35 +235,30 @@ pub fn plan_jobs(paths: &[PathBuf], defaults: &BatchDefaults) -> Result<Vec<Job>
                 continue;
             }
         };
-        let settings = resolve(&path, defaults, &mut gearboxes);
+        let settings = resolve(&path, flags, &mut gearboxes);
         jobs.push(Job { path, settings });
     }
     Ok(jobs)
 }
 
+/// One recording's settings: its sidecar read and resolved against `flags`.
 fn resolve(
     path: &Path,
-    defaults: &BatchDefaults,
+    flags: &BatchFlags,
     gearboxes: &mut BTreeMap<PathBuf, Arc<Gearbox>>,
 ) -> Result<FileSettings, crate::Error> {
     let sc_path = sidecar_path(path);
     // read_sidecar resolves a relative gearbox path against the sidecar's folder.
     let sidecar = read_sidecar(path)?;
-    let gearbox_path = match (
-        sidecar.as_ref().and_then(|s| s.gearbox.clone()),
-        &defaults.gearbox,
-    ) {
-        (Some(g), _) => g,
-        (None, Some(g)) => g.clone(),
-        (None, None) => {
-            return Err(BatchError::NoGearbox {
-                recording: path.to_path_buf(),
-                sidecar: sc_path,
-            }
-            .into())
+    let resolved = resolve_settings(&flags.typed(), sidecar.as_ref());
+    let values = resolved.values;
+    let Some(gearbox_path) = values.gearbox else {
+        return Err(BatchError::NoGearbox {
+            recording: path.to_path_buf(),
+            sidecar: sc_path,
         }
+        .into());
     };
-    let sc = sidecar.as_ref();
     let gearbox = match gearboxes.get(&gearbox_path) {
         Some(g) => g.clone(),
         None => {
@@ -249,23 +271,20 @@ fn resolve(
         gearbox_path,
         gearbox,
         import: ImportOptions {
-            sample_rate_hz: sc
-                .and_then(|s| s.sample_rate_hz)
-                .or(defaults.sample_rate_hz),
-            channels: match sc {
-                Some(s) if !s.channels.is_empty() => s.channels.clone(),
-                _ => defaults.channels.clone(),
-            },
+            sample_rate_hz: values.sample_rate_hz,
+            channels: values.channels,
             wav_full_scale: None,
         },
-        input_rpm: sc.and_then(|s| s.input_speed_rpm).or(defaults.input_rpm),
-        input_torque_n_m: sc
-            .and_then(|s| s.input_torque_n_m)
-            .or(defaults.input_torque_n_m),
-        label: sc.map(|s| s.note.clone()).filter(|n| !n.is_empty()),
-        sidecar: sc.map(|_| sc_path),
-        denoise: defaults.denoise,
-        model: defaults.model,
+        input_rpm: values.input_speed_rpm,
+        input_torque_n_m: values.input_torque_n_m,
+        label: sidecar
+            .as_ref()
+            .map(|s| s.note.clone())
+            .filter(|n| !n.is_empty()),
+        sidecar: sidecar.as_ref().map(|_| sc_path),
+        sources: resolved.sources,
+        denoise: flags.denoise,
+        model: flags.model,
     })
 }
 
@@ -546,6 +565,87 @@ mod tests {
         );
         assert!(is_sidecar(Path::new("d/h30hz0.csv.gz.gearfault.json")));
         assert!(!is_sidecar(Path::new("d/bench-gearbox.json")));
+    }
+
+    /// A folder with `a.csv` (sidecar: a missing gearbox, 256 Hz, 30 r/min)
+    /// and `b.csv` (sidecar: 1024 Hz, channel y, a note). plan_jobs does
+    /// not read the recordings, so their content is irrelevant.
+    fn two_recordings_with_sidecars() -> tempfile::TempDir {
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path();
+        std::fs::write(d.join("a.csv"), "x").unwrap();
+        std::fs::write(d.join("b.csv"), "x").unwrap();
+        std::fs::write(
+            d.join("a.csv.gearfault.json"),
+            r#"{"format_version": 1, "gearbox": "missing.json", "sample_rate_hz": 256, "input_speed_rpm": 30}"#,
+        )
+        .unwrap();
+        std::fs::write(
+            d.join("b.csv.gearfault.json"),
+            r#"{"format_version": 1, "sample_rate_hz": 1024, "channels": ["y"], "note": "run B"}"#,
+        )
+        .unwrap();
+        dir
+    }
+
+    fn bench_gearbox() -> PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("data/bench-gearbox.json")
+    }
+
+    #[test]
+    fn batch_flags_win_over_every_sidecar() {
+        let dir = two_recordings_with_sidecars();
+        let flags = BatchFlags {
+            gearbox: Some(bench_gearbox()),
+            sample_rate_hz: Some(512.0),
+            ..Default::default()
+        };
+        let jobs = plan_jobs(&[dir.path().to_path_buf()], &flags).unwrap();
+        assert_eq!(jobs.len(), 2);
+        for job in &jobs {
+            // a.csv's sidecar gearbox does not exist: the flag's is used.
+            let s = job.settings.as_ref().unwrap();
+            assert_eq!(s.gearbox_path, bench_gearbox());
+            assert_eq!(s.sources.gearbox, SettingSource::Flag);
+            assert_eq!(s.import.sample_rate_hz, Some(512.0));
+            assert_eq!(s.sources.sample_rate_hz, SettingSource::Flag);
+        }
+        let a = jobs[0].settings.as_ref().unwrap();
+        assert_eq!(a.input_rpm, Some(30.0));
+        assert_eq!(a.sources.input_speed_rpm, SettingSource::Sidecar);
+        assert!(a.import.channels.is_empty());
+        assert_eq!(a.sources.channels, SettingSource::Default);
+        let b = jobs[1].settings.as_ref().unwrap();
+        assert_eq!(b.input_rpm, None);
+        assert_eq!(b.sources.input_speed_rpm, SettingSource::Default);
+        assert_eq!(b.import.channels, ["y"]);
+        assert_eq!(b.sources.channels, SettingSource::Sidecar);
+        assert_eq!(b.label.as_deref(), Some("run B"));
+        assert_eq!(b.input_torque_n_m, None);
+        assert_eq!(b.sources.input_torque_n_m, SettingSource::Default);
+    }
+
+    #[test]
+    fn without_flags_each_sidecar_decides() {
+        let dir = two_recordings_with_sidecars();
+        let flags = BatchFlags::default();
+        let jobs = plan_jobs(&[dir.path().to_path_buf()], &flags).unwrap();
+        // a.csv: its sidecar's gearbox is used, and it does not exist.
+        let err = jobs[0].settings.as_ref().unwrap_err();
+        assert!(error_chain(err).contains("missing.json"), "{err}");
+        // b.csv: no gearbox anywhere.
+        assert!(matches!(
+            jobs[1].settings,
+            Err(crate::Error::Batch(BatchError::NoGearbox { .. }))
+        ));
+        let flags = BatchFlags {
+            gearbox: Some(bench_gearbox()),
+            ..Default::default()
+        };
+        let jobs = plan_jobs(&[dir.path().join("b.csv")], &flags).unwrap();
+        let b = jobs[0].settings.as_ref().unwrap();
+        assert_eq!(b.import.sample_rate_hz, Some(1024.0));
+        assert_eq!(b.sources.sample_rate_hz, SettingSource::Sidecar);
     }
 
     #[test]
