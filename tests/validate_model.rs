@@ -70,7 +70,26 @@ fn faulty_gear3_named_with_degree_and_healthy_passes() {
         sig.closest, sig.log_likelihood_ratio, sig.threshold, sig.gear_ranking
     );
     assert_eq!(v.verdict.verdict, Verdict::Fault);
-    assert_eq!(v.verdict.suspected_gears.first(), Some(&3));
+    // Gears 2 and 3 turn together on the intermediate shaft; over 20 s at
+    // 60 r/min their simulated signatures overlap and which one ranks first
+    // depends on where the pulses fall in the record (docs/validation.md).
+    // The shaft is what the model must get right; the gear must be one of
+    // the two, with the report saying so.
+    let top: Vec<u32> = sig.gear_ranking.iter().take(2).map(|g| g.0).collect();
+    assert!(
+        top.contains(&3) && top.contains(&2),
+        "ranking {:?}",
+        sig.gear_ranking
+    );
+    assert!(matches!(v.verdict.suspected_gears.first(), Some(2 | 3)));
+    assert!(
+        v.verdict
+            .reasons
+            .iter()
+            .any(|r| r.contains("turn together on the intermediate shaft")),
+        "{:?}",
+        v.verdict.reasons
+    );
     let deg = v.verdict.severity.unwrap();
     // The truth lies between the simulated 0.2 and 0.4; the path
     // interpolation can only promise an estimate within that bracket.
@@ -134,10 +153,10 @@ fn faulty_gear3_named_with_degree_and_healthy_passes() {
     assert_eq!(h.verdict.verdict, Verdict::Pass);
     assert!(h.verdict.suspected_gears.is_empty());
     // The second recording reused every simulation: healthy plus, per gear
-    // and degree, one per fault-phase variant (4 on stage 1, 3 on stage 2).
+    // and degree, one per seed (each its own pulse start).
     assert_eq!(
         sims_after_first,
-        1 + (4 + 4 + 3 + 3) * opts.fault_degrees.len()
+        1 + 4 * opts.seeds * opts.fault_degrees.len()
     );
     assert_eq!(cache.simulations(), sims_after_first);
 }
@@ -229,8 +248,8 @@ fn periodic_tiling_equals_full_simulation() {
     let (mut f12, mut f34) = (vec![0.0; n], vec![0.0; n]);
     let s = steady_forces(&faulty, 1.0 / FORCE_RATE_HZ, n, &mut f12, &mut f34, true).unwrap();
     assert!(!s.periodic, "a faulty model is not tiled: {s:?}");
-    for fault in [None] {
-        let model = GearModel::new(params.clone(), Speed::InputRpm(35.0), fault).unwrap();
+    {
+        let model = GearModel::new(params.clone(), Speed::InputRpm(35.0), None).unwrap();
         let dt = 1.0 / FORCE_RATE_HZ;
         let n = (12.0 * FORCE_RATE_HZ) as usize;
         let (mut a12, mut a34) = (vec![0.0; n], vec![0.0; n]);
@@ -260,12 +279,11 @@ fn periodic_tiling_equals_full_simulation() {
         // SYNTHESIS_RTOL's measured force error at the bench point: 2.8e-3 N.
         const FORCE_TOL_N: f64 = 5e-3;
         eprintln!(
-            "fault {fault:?}: max |tiled - full| = {err:.2e} N (F34 rms {rms:.1} N), points {:?}",
+            "healthy: max |tiled - full| = {err:.2e} N (F34 rms {rms:.1} N), points {:?}",
             tiled.strobe_points
         );
         assert!(err < FORCE_TOL_N, "{err}");
-        let expected_points = if fault.is_some() { 45 } else { 3 };
-        assert_eq!(tiled.strobe_points, Some(expected_points));
+        assert_eq!(tiled.strobe_points, Some(3));
     }
 }
 

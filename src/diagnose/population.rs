@@ -37,6 +37,10 @@ pub const SPEED_SNAP_REL: f64 = 1e-3;
 /// Noise levels are snapped to `2^(k / NOISE_SNAP_STEPS_PER_OCTAVE)` for
 /// caching (9 % steps, 0.7 dB): populations at one noise level are shared.
 pub const NOISE_SNAP_STEPS_PER_OCTAVE: f64 = 8.0;
+/// Smallest noise added to a simulation, as a fraction of the recording's
+/// floor estimate (dimensionless): where a class's own line leakage
+/// already reaches the recording's floor, its seeds still differ.
+pub const MIN_ADDED_NOISE_FRACTION: f64 = 0.1;
 /// Base seed of the population noise (ChaCha8Rng).
 pub const POPULATION_SEED: u64 = 0x6EA2_F417;
 /// Floor added to the sideband energy ratio before the logarithm
@@ -205,6 +209,92 @@ pub fn estimate_noise_rms(recording: &Recording, planner: &mut SpectrumPlanner) 
             let mid = p.len() / 2;
             let (_, med, _) = p.select_nth_unstable_by(mid, f64::total_cmp);
             (*med / std::f64::consts::LN_2 * n as f64 / (4.0 * enbw)).sqrt()
+        })
+        .collect()
+}
+
+/// Fixed-point iterations of [`matched_noise_rms`]; each scales the noise
+/// by target / estimate, and the estimate is nearly proportional to it, so
+/// a handful reaches round-off of the (snapped, 9 %-step) target.
+const NOISE_MATCH_ITERATIONS: usize = 6;
+/// Seed of the bin noise [`matched_noise_rms`] draws (ChaCha8Rng).
+const NOISE_MATCH_SEED: u64 = 0x0F1_0052;
+
+/// Per channel, the white-noise rms to add to the noise-free `clean` so
+/// that [`estimate_noise_rms`] of the sum equals `target` (the estimate on
+/// the recording). Not `target` itself: a broken tooth's response is a comb
+/// of shaft-rate lines across the band whose Hann leakage lifts the median
+/// bin, so the recording's estimate already holds part of the
+/// simulation's own signal; adding `target` on top made simulated floors
+/// 2-3 dB too high at 60 r/min (and the gear misnamed). Works on the
+/// amplitude spectrum: bin `k` of the sum has power `|a_k + s z_k|^2` with
+/// `z_k` standard complex Gaussian of uniform phase, so the clean phase is
+/// not needed; `s` is scaled until the estimator agrees. At least
+/// [`MIN_ADDED_NOISE_FRACTION`] of the target, so seeds still differ.
+pub fn matched_noise_rms(
+    clean: &Recording,
+    target: &[f64],
+    planner: &mut SpectrumPlanner,
+) -> Vec<f64> {
+    let n = clean.len_samples();
+    let opts = AmplitudeOptions {
+        window: Window::Hann,
+        fft_len: None,
+        remove_mean: true,
+    };
+    // Noise rms sigma gives E[A^2] = 4 sigma^2 ENBW / N per bin.
+    let per_bin = 4.0 * Window::Hann.enbw_bins(n) / n as f64;
+    let mut rng = ChaCha8Rng::seed_from_u64(NOISE_MATCH_SEED);
+    let mut a = Vec::new();
+    let mut p = Vec::new();
+    clean
+        .channels
+        .iter()
+        .enumerate()
+        .map(|(ch, c)| {
+            let goal = target.get(ch).copied().unwrap_or(0.0);
+            if goal <= 0.0
+                || planner
+                    .amplitude_into(&c.samples, clean.sample_rate_hz, &opts, &mut a)
+                    .is_err()
+                || a.len() < 3
+            {
+                return goal;
+            }
+            let bins = &a[1..a.len() - 1];
+            let z: Vec<(f64, f64)> = bins
+                .iter()
+                .map(|_| {
+                    let re: f64 = StandardNormal.sample(&mut rng);
+                    let im: f64 = StandardNormal.sample(&mut rng);
+                    (
+                        re * std::f64::consts::FRAC_1_SQRT_2,
+                        im * std::f64::consts::FRAC_1_SQRT_2,
+                    )
+                })
+                .collect();
+            let estimate = |sigma: f64, p: &mut Vec<f64>| {
+                let s = sigma * per_bin.sqrt();
+                p.clear();
+                p.extend(
+                    bins.iter()
+                        .zip(&z)
+                        .map(|(amp, (re, im))| (amp + s * re).powi(2) + (s * im).powi(2)),
+                );
+                let mid = p.len() / 2;
+                let (_, med, _) = p.select_nth_unstable_by(mid, f64::total_cmp);
+                (*med / std::f64::consts::LN_2 / per_bin).sqrt()
+            };
+            let floor = MIN_ADDED_NOISE_FRACTION * goal;
+            let mut sigma = goal;
+            for _ in 0..NOISE_MATCH_ITERATIONS {
+                let e = estimate(sigma, &mut p);
+                if !(e > 0.0 && e.is_finite()) {
+                    break;
+                }
+                sigma = (sigma * goal / e).clamp(floor, goal);
+            }
+            sigma
         })
         .collect()
 }
@@ -545,6 +635,33 @@ pub fn phase_variants(params: &ModelParams, gear: Option<u32>) -> usize {
     (gcd(z[index] * mesh_units, cycle) / mesh_units).max(1) as usize
 }
 
+/// Pulse starts, in mesh periods of the faulty gear's stage, of the
+/// `seeds` simulations of a fault on `gear`: where the broken tooth meshes
+/// is unknown on a real gearbox, and it matters twice. Its phase relative
+/// to the other stage's mesh takes [`phase_variants`] values, and where the
+/// pulses fall in the record moves the comb's leakage (a 20 s record holds
+/// 8 turns of gear 3 at 60 r/min: one pulse more or less is 12 % of the
+/// fault's energy). Seed `s` starts near `s / seeds` of a turn, on phase
+/// variant `s mod variants`, so the seeds cover both. Healthy: `[0]`.
+pub fn pulse_starts(params: &ModelParams, gear: Option<u32>, seeds: usize) -> Vec<usize> {
+    let Some(g) = gear else { return vec![0] };
+    let Some(index) = params.gear_numbers.iter().position(|&n| n == g) else {
+        return vec![0];
+    };
+    let variants = phase_variants(params, gear);
+    let teeth = params.teeth[index] as usize;
+    let seeds = seeds.max(1);
+    let mut out: Vec<usize> = (0..seeds)
+        .map(|s| {
+            let turn_fraction = (s * teeth) as f64 / seeds as f64;
+            let lap = (turn_fraction / variants as f64).round() as usize;
+            (lap * variants + s % variants) % teeth.max(1)
+        })
+        .collect();
+    out.dedup();
+    out
+}
+
 /// Aligns named features to `names` (missing: 0).
 pub fn align(named: &[(String, f64)], names: &[String]) -> Vec<f64> {
     names
@@ -574,14 +691,14 @@ pub fn population(
         op.key, hyps, noise, diagnose_options.sidebands
     );
     cache.get_population(&key, || {
-        // Per class, the distinct phases of the fault pulse relative to the
-        // other stage's mesh (unknown on a real gearbox): seeds cycle through them.
-        let variants: Vec<usize> = hyps
+        // Per faulty class and seed, where the broken tooth meshes
+        // (unknown on a real gearbox, [`pulse_starts`]); healthy: one run.
+        let starts: Vec<Vec<usize>> = hyps
             .iter()
-            .map(|h| phase_variants(&op.params, h.gear).min(seeds).max(1))
+            .map(|h| pulse_starts(&op.params, h.gear, seeds))
             .collect();
         let sim_jobs: Vec<(usize, usize)> = (0..hyps.len())
-            .flat_map(|c| (0..variants[c]).map(move |v| (c, v)))
+            .flat_map(|c| starts[c].iter().map(move |&v| (c, v)))
             .collect();
         // The healthy run first: a periodic one carries every fault's
         // steady state (windows on its orbit, [`simulate_faulty_on`]).
@@ -610,7 +727,7 @@ pub fn population(
             })
             .collect::<Result<_, _>>()?;
         let sim_of = |c: usize, s: usize| -> &Arc<CleanSimulation> {
-            let v = s % variants[c];
+            let v = starts[c][s % starts[c].len()];
             let i = sim_jobs.iter().position(|&j| j == (c, v)).unwrap_or(0);
             &sims[i]
         };
@@ -620,6 +737,14 @@ pub fn population(
             input_speed_rpm: Some(op.speed_rpm),
             ..diagnose_options.clone()
         };
+        // Per class, the noise that brings the simulation's floor estimate
+        // to the recording's ([`matched_noise_rms`]).
+        let class_noise: Vec<Vec<f64>> = cleans
+            .par_iter()
+            .map_init(SpectrumPlanner::new, |planner, clean| {
+                matched_noise_rms(&clean.recording, &noise, planner)
+            })
+            .collect();
         let jobs: Vec<(usize, usize)> = (0..cleans.len())
             .flat_map(|c| (0..seeds).map(move |s| (c, s)))
             .collect();
@@ -629,7 +754,7 @@ pub fn population(
                 let seed = POPULATION_SEED
                     .wrapping_add(1_000_003 * c as u64)
                     .wrapping_add(s as u64);
-                let rec = add_noise(&sim_of(c, s).recording, &noise, seed);
+                let rec = add_noise(&sim_of(c, s).recording, &class_noise[c], seed);
                 let d = diagnose_with(&rec, gearbox, &opts, None, planner)
                     .map_err(|e| format!("{}: {e}", cleans[c].hypothesis.label()))?;
                 Ok((features(&d), d, (s == 0).then_some(rec)))

@@ -87,6 +87,15 @@ pub const FREQ_TOLERANCE_BINS: f64 = 2.0;
 pub const MIN_FREQ_TOLERANCE_REL: f64 = 0.005;
 /// Speed search half-width for the independent speed estimate (dimensionless).
 pub const SPEED_CHECK_FRACTION: f64 = 0.3;
+/// Largest relative difference between a given speed and the one refined
+/// on the mesh lines for which the simulations run at the given speed
+/// (dimensionless). A broken tooth's strong sidebands bias the mesh-line
+/// refinement: 59.80 r/min measured for a true 60 with a 0.3 fault on gear
+/// 3 over 20 s (0.33 %), enough to change which gear the model prefers.
+/// Beyond 1 % (an induction motor's slip at load is 2-5 %) the given speed
+/// is taken to be wrong and the refined one is simulated; the frequency
+/// check reports either way.
+pub const GIVEN_SPEED_TRUST_REL: f64 = 0.01;
 /// Relative speed step of the regime scan (dimensionless).
 pub const SCAN_STEP_REL: f64 = 0.05;
 /// Scan steps on each side of the operating point.
@@ -512,7 +521,15 @@ pub fn validate(
     if let Some(t) = options.input_torque_n_m {
         params.input_torque_n_m = t;
     }
-    let speed_rpm = snap_speed_rpm(diagnosis.speed.input_speed_rpm);
+    // A given speed the mesh lines confirm within GIVEN_SPEED_TRUST_REL is
+    // simulated as given: a broken tooth's sidebands pull the refined speed
+    // (and recordings of one batch at one stated speed share simulations).
+    let refined_rpm = diagnosis.speed.input_speed_rpm;
+    let speed_basis_rpm = match diagnosis.speed.given_rpm {
+        Some(g) if (refined_rpm / g - 1.0).abs() <= GIVEN_SPEED_TRUST_REL => g,
+        _ => refined_rpm,
+    };
+    let speed_rpm = snap_speed_rpm(speed_basis_rpm);
     let healthy_model = match GearModel::new(params.clone(), Speed::InputRpm(speed_rpm), None) {
         Ok(m) => m,
         Err(e) => return Ok(unavailable(diagnosis, det, e.to_string())),
@@ -712,6 +729,26 @@ pub fn validate(
             "The vibration matches the simulated healthy gearbox (likelihood ratio {:.1} below the threshold {:.1} set for a {:.0} % false-alarm rate).",
             signature.log_likelihood_ratio, signature.threshold, 100.0 * options.false_alarm_rate
         ));
+    }
+    // Two gears on one shaft share the modulation rate; what tells them
+    // apart is which stage's mesh the pulse acts on, which the simulated
+    // signatures resolve less well than the shaft (docs/validation.md).
+    if let (true, [(first, ll1), (second, ll2), ..]) = (fault, signature.gear_ranking.as_slice()) {
+        let shaft_of = |g: u32| {
+            gearbox
+                .gears
+                .iter()
+                .find(|x| x.number == g)
+                .map(|x| x.shaft.as_str())
+        };
+        if let (Some(a), Some(b)) = (shaft_of(*first), shaft_of(*second)) {
+            if a == b {
+                reasons.push(format!(
+                    "Gears {first} and {second} turn together on the {a} shaft; the model prefers gear {first} by {:.1} in log-likelihood, so inspect both if gear {first} is sound.",
+                    ll1 - ll2
+                ));
+            }
+        }
     }
     if chaotic {
         reasons.push(match nearest {

@@ -128,7 +128,11 @@ pub fn windowed_fault(
         // Healthy state at the representative pulse, from the orbit's
         // periodicity: start at the last whole period before it.
         let t_r = times[0];
-        let m = ((t_r - t0) / p_h).floor();
+        let mut m = ((t_r - t0) / p_h).floor();
+        if t0 + m * p_h > t_r {
+            // Round-off where t_r is a whole number of periods from t0.
+            m -= 1.0;
+        }
         let mut h = stepper(healthy.model, t0 + m * p_h, healthy.start_state)?;
         h.advance_to(t_r)?;
         let y_r = *h.state();

@@ -8,12 +8,9 @@
 
 use gearfault::diagnose::synthetic::{synthetic_recording, SyntheticFault, SyntheticOptions};
 use gearfault::gearbox::Gearbox;
-use gearfault::model::synthesis::{
-    MeshForceSeries, NoiseSpec, Provenance, SynthesisOptions, Synthesiser,
-};
-use gearfault::model::{
-    mesh_forces_on_grid, GearModel, ModelParams, Speed, ToothFault, UniformGrid, SYNTHESIS_RTOL,
-};
+use gearfault::model::recording::{BenchRecordingOptions, RecordingPlan};
+use gearfault::model::synthesis::{NoiseSpec, SynthesisOptions};
+use gearfault::model::{GearModel, ModelParams, Speed, ToothFault};
 use gearfault::recording::Recording;
 use std::ffi::OsStr;
 use std::io::Write;
@@ -217,54 +214,30 @@ pub struct Spec {
     pub seed: u64,
 }
 
-/// Full simulation (`mesh_forces_on_grid` from [`TRANSIENT_S`], force rate
-/// the first multiple of `fs_hz` at or above [`FORCE_RATE_HZ`], at least 4x)
-/// and synthesis through the gearbox's sensor, cut to `fs_hz * duration_s`
-/// samples.
+/// The bench recording path ([`RecordingPlan`], as `gearfault simulate`
+/// and the shipped examples: a full simulation from static equilibrium at
+/// t = 0 with the pulse edges band-limited), starting at [`TRANSIENT_S`],
+/// force rate the first multiple of `fs_hz` at or above [`FORCE_RATE_HZ`]
+/// (at least 4x), `fs_hz * duration_s` samples.
 pub fn model_recording(gb: &Gearbox, s: &Spec) -> Recording {
     let params = ModelParams::from_gearbox(gb).unwrap();
     let model = GearModel::new(params, s.speed, s.fault).unwrap();
-    let force_rate = s.fs_hz * (FORCE_RATE_HZ / s.fs_hz).ceil().max(4.0);
-    let synth = Synthesiser::new(
+    let factor = ((FORCE_RATE_HZ / s.fs_hz).ceil() as usize).max(4);
+    let plan = RecordingPlan::new(
         gb.sensor.as_ref().unwrap(),
-        &SynthesisOptions {
-            output_rate_hz: Some(s.fs_hz),
-            noise: s.noise,
-            seed: s.seed,
+        &BenchRecordingOptions {
+            duration_s: s.duration_s,
+            transient_s: TRANSIENT_S,
+            internal_rate_factor: factor,
+            synthesis: SynthesisOptions {
+                output_rate_hz: Some(s.fs_hz),
+                noise: s.noise,
+                seed: s.seed,
+                ..Default::default()
+            },
             ..Default::default()
         },
-        force_rate,
     )
     .unwrap();
-    let n_out = (s.fs_hz * s.duration_s).round() as usize;
-    let n_in = synth.input_len_for(n_out);
-    let grid = UniformGrid {
-        start_s: TRANSIENT_S,
-        step_s: 1.0 / force_rate,
-        len: n_in,
-    };
-    let mut f12 = vec![0.0; n_in];
-    let mut f34 = vec![0.0; n_in];
-    mesh_forces_on_grid(
-        &model,
-        &grid,
-        model.tolerances(SYNTHESIS_RTOL, 1e-8),
-        &mut f12,
-        &mut f34,
-    )
-    .unwrap();
-    let mut rec = synth
-        .run(
-            &MeshForceSeries {
-                sample_rate_hz: force_rate,
-                start_time_s: TRANSIENT_S,
-                stage_forces_n: vec![f12, f34],
-            },
-            &Provenance::default(),
-        )
-        .unwrap();
-    for c in &mut rec.channels {
-        c.samples.truncate(n_out);
-    }
-    rec
+    plan.run(&model, "test recording").unwrap().recording
 }
