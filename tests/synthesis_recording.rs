@@ -5,7 +5,7 @@
 use gearfault::gearbox::{Gearbox, SensorPath};
 use gearfault::model::synthesis::{
     housing_transmissibility, ForceIncrement, MeshForceSeries, NoiseSpec, Provenance, ShaftLine,
-    SynthesisError, SynthesisOptions, Synthesiser,
+    SynthesisError, SynthesisOptions, Synthesiser, HOUSING_SETTLE_RESIDUAL,
 };
 use gearfault::recording::Recording;
 use std::f64::consts::PI;
@@ -423,12 +423,13 @@ fn bad_inputs_give_typed_errors() {
 
 /// Linearity check of [`Synthesiser::increment_axes`]: a run of the base
 /// series plus sparse increments minus a run of the base alone. Tolerance:
-/// the ring-out is cut at 1e-8 of the increment and the increment's mean
-/// enters through the DC gain, exact to the 1e-4 settle residual of that
-/// mean (here below 1e-3 N): 1e-7 of the 1 N increments.
+/// the ring-out is cut where the housing's free decay reaches
+/// HOUSING_SETTLE_RESIDUAL (1e-4) of the increment's response, and the
+/// increment's mean enters through the DC gain (exact to the same residual
+/// of that mean); measured 1e-5 of the response's peak.
 #[test]
 fn sparse_increment_equals_difference_of_full_runs() {
-    const INCREMENT_TOLERANCE: f64 = 1e-7;
+    const INCREMENT_TOLERANCE: f64 = HOUSING_SETTLE_RESIDUAL;
     let base = tone(0, 14.6, 6.0, 0.0);
     let n = base.stage_forces_n[0].len();
     let options = SynthesisOptions {

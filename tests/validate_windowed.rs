@@ -43,7 +43,7 @@ fn windowed_fault_matches_full_simulation() {
         true,
     )
     .unwrap();
-    assert!(healthy.steady.periodic && healthy.healthy_forces.is_some());
+    assert!(healthy.steady.periodic && healthy.healthy_base.is_some());
     // Gear 1: four pulse phases per record; gear 3 variant 0: a pulse edge
     // falls exactly on a force sample; gears 2 and 4 on other variants.
     for (gear, variant, degree) in [(1, 0, 0.4), (3, 0, 0.4), (2, 2, 0.2), (4, 1, 0.1)] {

@@ -5,7 +5,7 @@
 //! and reduced to a feature vector. Cached in [`ModelCache`].
 
 use super::regime::{steady_forces, SteadyState};
-use super::windowed::{windowed_fault, HealthyOrbit};
+use super::windowed::{windowed_fault, HealthyBase, HealthyOrbit};
 use super::{diagnose_with, DiagnoseOptions, Diagnosis};
 use crate::gearbox::Gearbox;
 use crate::model::synthesis::{
@@ -79,9 +79,9 @@ pub struct CleanSimulation {
     pub steady: SteadyState,
     /// Times of the fault pulses (broken tooth in mesh) from the recording start, s.
     pub pulse_times_s: Vec<f64>,
-    /// Healthy periodic runs: the force series [F12, F34] at the force rate
-    /// from the end of the transient, N, for [`simulate_faulty_on`].
-    pub healthy_forces: Option<Arc<[Vec<f64>; 2]>>,
+    /// Healthy periodic runs: the force series and the orbit's states, for
+    /// [`simulate_faulty_on`].
+    pub healthy_base: Option<Arc<HealthyBase>>,
 }
 
 /// A simulated class: hypothesis, features per noise seed, an example.
@@ -379,7 +379,7 @@ impl SimulationPlan {
         hyp: Hypothesis,
         mut rec: Recording,
         steady: SteadyState,
-        healthy_forces: Option<Arc<[Vec<f64>; 2]>>,
+        healthy_base: Option<Arc<HealthyBase>>,
     ) -> CleanSimulation {
         for c in &mut rec.channels {
             c.samples.resize(op.samples, 0.0);
@@ -408,7 +408,7 @@ impl SimulationPlan {
             recording: Arc::new(rec),
             steady,
             pulse_times_s,
-            healthy_forces,
+            healthy_base,
         }
     }
 }
@@ -456,12 +456,22 @@ pub fn simulate_clean(
         .synth
         .run(&forces, &description(hyp, op))
         .map_err(|e| e.to_string())?;
-    let keep = hyp.gear.is_none() && steady.periodic;
-    let healthy_forces = keep.then(|| {
+    let healthy_base = if hyp.gear.is_none() && steady.periodic {
         let mut f = forces.stage_forces_n.into_iter();
-        Arc::new([f.next().unwrap_or_default(), f.next().unwrap_or_default()])
-    });
-    Ok(plan.finish(op, hyp, rec, steady, healthy_forces))
+        let series = [f.next().unwrap_or_default(), f.next().unwrap_or_default()];
+        let base = HealthyBase::new(
+            &plan.model,
+            steady.transient_s,
+            steady.start_state,
+            steady.forcing_period_s,
+            series,
+        )
+        .map_err(|e| e.to_string())?;
+        Some(Arc::new(base))
+    } else {
+        None
+    };
+    Ok(plan.finish(op, hyp, rec, steady, healthy_base))
 }
 
 /// The noise-free simulation of the fault `hyp` built on the periodic
@@ -480,7 +490,7 @@ pub fn simulate_faulty_on(
     hyp: Hypothesis,
     variant: usize,
 ) -> Result<Option<CleanSimulation>, String> {
-    let Some(forces) = &healthy.healthy_forces else {
+    let Some(base) = &healthy.healthy_base else {
         return Ok(None);
     };
     if hyp.gear.is_none() {
@@ -489,16 +499,15 @@ pub fn simulate_faulty_on(
     let plan = plan(gearbox, op, hyp, variant)?;
     let healthy_model = GearModel::new(op.params.clone(), Speed::InputRpm(op.speed_rpm), None)
         .map_err(|e| e.to_string())?;
-    if forces[0].len() != plan.n_in {
+    if base.stage_forces_n[0].len() != plan.n_in {
         return Ok(None);
     }
     let orbit = HealthyOrbit {
         model: &healthy_model,
         start_s: healthy.steady.transient_s,
-        start_state: healthy.steady.start_state,
         period_s: healthy.steady.forcing_period_s,
         step_s: 1.0 / plan.force_rate_hz,
-        stage_forces_n: [&forces[0], &forces[1]],
+        base,
     };
     let Some(w) = windowed_fault(&plan.model, &orbit).map_err(|e| e.to_string())? else {
         return Ok(None);

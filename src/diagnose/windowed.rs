@@ -33,6 +33,49 @@ pub const SETTLE_CHECKS: usize = 2;
 /// of the tooth-mesh unit, so equal phases agree to round-off.
 const PHASE_MATCH_REL: f64 = 1e-9;
 
+/// The healthy periodic steady state kept for the faulty runs: its force
+/// series and its states on the tooth-mesh grid.
+#[derive(Debug, Clone, PartialEq)]
+pub struct HealthyBase {
+    /// Healthy mesh forces [F12, F34] at the force samples, N.
+    pub stage_forces_n: [Vec<f64>; 2],
+    /// States (SI) at `start + m grid_step_s`, `m = 0..=L`, over one period.
+    pub grid_states: Vec<[f64; 4]>,
+    /// Grid step: the tooth-mesh unit `u = T1 / Z3`, s. Every mesh period,
+    /// pulse start and the orbit's period are whole multiples of it.
+    pub grid_step_s: f64,
+}
+
+impl HealthyBase {
+    /// Integrates the healthy orbit of `model` from `(start_s, start_state)`
+    /// over one `period_s`, keeping the state every `T1 / Z3`.
+    ///
+    /// # Errors
+    /// [`ModelError`] for a failed integration.
+    pub fn new(
+        model: &GearModel,
+        start_s: f64,
+        start_state: [f64; 4],
+        period_s: f64,
+        stage_forces_n: [Vec<f64>; 2],
+    ) -> Result<Self, ModelError> {
+        let grid_step_s = model.mesh_period_s(0) / f64::from(model.params().teeth[2]);
+        let points = (period_s / grid_step_s).round() as usize;
+        let mut grid_states = Vec::with_capacity(points + 1);
+        let mut st = stepper(model, start_s, start_state)?;
+        st.advance_sampled(
+            start_s + points as f64 * grid_step_s,
+            (0..=points).map(|m| start_s + m as f64 * grid_step_s),
+            |_, y| grid_states.push(*y),
+        )?;
+        Ok(Self {
+            stage_forces_n,
+            grid_states,
+            grid_step_s,
+        })
+    }
+}
+
 /// The healthy periodic steady state a faulty record is built on.
 #[derive(Debug, Clone, Copy)]
 pub struct HealthyOrbit<'a> {
@@ -41,14 +84,22 @@ pub struct HealthyOrbit<'a> {
     /// Time of the record's first force sample (the end of the healthy
     /// transient), s.
     pub start_s: f64,
-    /// State at `start_s` (SI: m, m/s).
-    pub start_state: [f64; 4],
     /// Period of the healthy orbit (its forcing period), s.
     pub period_s: f64,
     /// Force sample spacing, s.
     pub step_s: f64,
-    /// Healthy mesh forces [F12, F34] at `start_s + i step_s`, N.
-    pub stage_forces_n: [&'a [f64]; 2],
+    /// Forces and grid states.
+    pub base: &'a HealthyBase,
+}
+
+impl HealthyOrbit<'_> {
+    /// Healthy state at `t`, which must lie on the grid (a whole number of
+    /// grid steps from the start), by the orbit's periodicity.
+    fn state_on_grid(&self, t: f64) -> [f64; 4] {
+        let points = self.base.grid_states.len().saturating_sub(1).max(1);
+        let m = ((t - self.start_s) / self.base.grid_step_s).round() as i64;
+        self.base.grid_states[m.rem_euclid(points as i64) as usize]
+    }
 }
 
 /// The faulty record as increments over the healthy one.
@@ -57,7 +108,7 @@ pub struct WindowedFault {
     /// Faulty minus healthy mesh forces, one stretch per pulse, N (with the
     /// pulse edges averaged over their sample interval).
     pub increments: Vec<ForceIncrement>,
-    /// Length of each pulse's window after its start, s.
+    /// Longest window after a pulse's start, s.
     pub window_s: f64,
     /// Distinct pulse phases on the healthy orbit (windows integrated).
     pub phase_classes: usize,
@@ -65,10 +116,30 @@ pub struct WindowedFault {
     pub steps: u64,
 }
 
+/// One pulse of a class: its time and the stretch of samples it perturbs.
+struct PulseStretch {
+    t_k: f64,
+    /// First sample at or after the pulse (0 for a pulse before the record).
+    first: usize,
+    /// First sample index at or after the pulse counted from the record
+    /// start, negative for a pulse before it: offsets `t0 + i dt - t_k` of
+    /// the samples from `virtual_first` on start in `[0, dt)`.
+    virtual_first: i64,
+    /// Start of the stretch (the sample before the pulse, for its edge).
+    start: usize,
+    values: [Vec<f64>; 2],
+    deflections_m: Vec<f64>,
+}
+
 /// Builds the steady state of `faulty` over the record of `healthy` from
 /// windows; `Ok(None)` when `faulty` has no fault pulse, or a window does
 /// not return to the healthy orbit before the next pulse (then the
 /// superposition does not hold and the full simulation is needed).
+///
+/// Each distinct window is integrated once, from the healthy state at the
+/// pulse, while the dense output is evaluated at every sample it covers in
+/// the record (the pulses of a class merged by offset) and compared with
+/// the healthy grid state every mesh period.
 ///
 /// `faulty` must be the healthy model with a fault: same parameters and
 /// speed (checked through the mesh periods).
@@ -88,8 +159,9 @@ pub fn windowed_fault(
         let (a, b) = (faulty.mesh_period_s(s), healthy.model.mesh_period_s(s));
         (a - b).abs() <= 1e-12 * b
     });
-    let n = healthy.stage_forces_n[0].len();
-    if !same_speed || n == 0 || healthy.stage_forces_n[1].len() != n {
+    let forces = &healthy.base.stage_forces_n;
+    let n = forces[0].len();
+    if !same_speed || n == 0 || forces[1].len() != n || healthy.base.grid_states.len() < 2 {
         return Ok(None);
     }
     let (t0, dt, p_h) = (healthy.start_s, healthy.step_s, healthy.period_s);
@@ -124,131 +196,159 @@ pub fn windowed_fault(
     let mut steps = 0;
     let mut window_s: f64 = 0.0;
     let mut increments = Vec::new();
+    let mut y = [0.0; 4];
     for (_, times) in &classes {
-        // Healthy state at the representative pulse, from the orbit's
-        // periodicity: start at the last whole period before it.
         let t_r = times[0];
-        let mut m = ((t_r - t0) / p_h).floor();
-        if t0 + m * p_h > t_r {
-            // Round-off where t_r is a whole number of periods from t0.
-            m -= 1.0;
-        }
-        let mut h = stepper(healthy.model, t0 + m * p_h, healthy.start_state)?;
-        h.advance_to(t_r)?;
-        let y_r = *h.state();
-        // Integrate faulty and healthy side by side until they agree.
+        let y_r = healthy.state_on_grid(t_r);
+        let mut stretches: Vec<PulseStretch> = times
+            .iter()
+            .map(|&t_k| {
+                let mut virtual_first = ((t_k - t0) / dt).ceil() as i64;
+                // Round-off: the first sample with t_i >= t_k.
+                if t0 + (virtual_first - 1) as f64 * dt >= t_k {
+                    virtual_first -= 1;
+                }
+                let first = virtual_first.max(0) as usize;
+                let start = first.saturating_sub(1);
+                let lead = first - start;
+                PulseStretch {
+                    t_k,
+                    first,
+                    virtual_first,
+                    start,
+                    values: [vec![0.0; lead], vec![0.0; lead]],
+                    deflections_m: vec![f64::NAN; lead],
+                }
+            })
+            .collect();
+        let mut order: Vec<usize> = (0..stretches.len()).collect();
+        order.sort_by(|&a, &b| {
+            let off = |p: &PulseStretch| t0 + p.virtual_first as f64 * dt - p.t_k;
+            off(&stretches[a]).total_cmp(&off(&stretches[b]))
+        });
+        let (mut lap, mut cursor) = (0i64, 0usize);
+        // Integrate the window, evaluating samples in increasing offset
+        // (a merge over the class's pulses) and checking the return to the
+        // healthy orbit every mesh period after the pulse.
         let mut f = stepper(faulty, t_r, y_r)?;
-        f.advance_to(t_r + pulse.width)?;
-        h.advance_to(t_r + pulse.width)?;
-        let deflection_on_m = dead_zone(y_r[2 * stage], backlash_m);
-        let deflection_off_m = dead_zone(f.state()[2 * stage], backlash_m);
+        let limit = t_r + pulse.period;
+        let mut check = t_r + pulse.width + chunk_s;
         let mut below = 0;
         let mut window = None;
-        for j in 1.. {
-            let t = t_r + pulse.width + j as f64 * chunk_s;
-            if t >= t_r + pulse.period {
+        let deflection_on_m = dead_zone(y_r[2 * stage], backlash_m);
+        let mut deflection_off_m = deflection_on_m;
+        let mut off_pending = true;
+        while window.is_none() {
+            if f.t() >= limit {
                 break;
             }
-            f.advance_to(t)?;
-            h.advance_to(t)?;
-            if scaled_distance(faulty, f.state(), h.state()) <= PERIODICITY_TOLERANCE {
-                below += 1;
-                if below >= SETTLE_CHECKS {
-                    window = Some(t - t_r);
-                    break;
+            f.step(limit)?;
+            let t_b = f.t();
+            if off_pending && t_b >= t_r + pulse.width {
+                if f.dense_into(t_r + pulse.width, &mut y) {
+                    deflection_off_m = dead_zone(y[2 * stage], backlash_m);
                 }
-            } else {
-                below = 0;
+                off_pending = false;
+            }
+            // Samples up to t_b in increasing offset: sample `virtual_first
+            // + lap` of every pulse, pulses in order of their first offset
+            // (all in [0, dt)), lap after lap.
+            'samples: loop {
+                while cursor < order.len() {
+                    let p = &mut stretches[order[cursor]];
+                    let i = p.virtual_first + lap;
+                    let offset = t0 + i as f64 * dt - p.t_k;
+                    let t_eval = t_r + offset;
+                    if t_eval > t_b {
+                        break 'samples;
+                    }
+                    cursor += 1;
+                    if i < 0 || i as usize >= n || !f.dense_into(t_eval, &mut y) {
+                        continue;
+                    }
+                    let i = i as usize;
+                    let fm = faulty.mesh_forces_n(t_eval, &y);
+                    p.values[0].push(fm[0] - forces[0][i]);
+                    p.values[1].push(fm[1] - forces[1][i]);
+                    p.deflections_m.push(dead_zone(y[2 * stage], backlash_m));
+                }
+                cursor = 0;
+                lap += 1;
+            }
+            while check <= t_b && window.is_none() {
+                if f.dense_into(check, &mut y) {
+                    if scaled_distance(faulty, &y, &healthy.state_on_grid(check))
+                        <= PERIODICITY_TOLERANCE
+                    {
+                        below += 1;
+                        if below >= SETTLE_CHECKS {
+                            window = Some(check - t_r);
+                        }
+                    } else {
+                        below = 0;
+                    }
+                }
+                check += chunk_s;
             }
         }
-        steps += f.stats().accepted_steps + h.stats().accepted_steps;
+        steps += f.stats().accepted_steps;
         let Some(w) = window else { return Ok(None) };
         window_s = window_s.max(w);
 
-        // One stretch per pulse of the class, from the sample before the
-        // pulse (its edge correction) to the end of the window.
-        let first_inc = increments.len();
-        let mut pulse_of_increment = Vec::new();
-        // Mesh deflection at each evaluated sample (the edge averaging uses
-        // it at the edge's sample, as the bench recordings do), m.
-        let mut deflections: Vec<Vec<f64>> = Vec::new();
-        let mut samples: Vec<(f64, usize, usize)> = Vec::new();
-        for &t_k in times {
-            let a = (((t_k - t0) / dt).ceil() as i64 - 1).max(0);
-            let b = (((t_k + w - t0) / dt).ceil() as i64).min(n as i64);
-            if b <= a {
+        for p in stretches {
+            // Keep the samples inside the window.
+            let keep_to = (((p.t_k + w - t0) / dt).ceil().max(0.0) as usize).min(n);
+            let len = keep_to.saturating_sub(p.start).min(p.values[0].len());
+            if len == 0 {
                 continue;
             }
-            let (a, b) = (a as usize, b as usize);
-            let inc = increments.len() - first_inc;
-            for i in a..b {
-                let offset = t0 + i as f64 * dt - t_k;
-                if offset >= 0.0 && offset < w {
-                    samples.push((offset, inc, i - a));
-                }
-            }
-            pulse_of_increment.push(t_k);
-            deflections.push(vec![f64::NAN; b - a]);
-            increments.push(ForceIncrement {
-                start_sample: a,
-                stage_forces_n: vec![vec![0.0; b - a]; 2],
-            });
-        }
-        samples.sort_by(|x, y| x.0.total_cmp(&y.0));
-        let mut f = stepper(faulty, t_r, y_r)?;
-        let mut cursor = 0;
-        f.advance_sampled(t_r + w, samples.iter().map(|s| t_r + s.0), |t, y| {
-            let (_, inc, j) = samples[cursor];
-            cursor += 1;
-            let forces = faulty.mesh_forces_n(t, y);
-            let increment = &mut increments[first_inc + inc];
-            deflections[inc][j] = dead_zone(y[2 * stage], backlash_m);
-            let i = increment.start_sample + j;
-            for (s, force) in forces.iter().enumerate() {
-                increment.stage_forces_n[s][j] = force - healthy.stage_forces_n[s][i];
-            }
-        })?;
-        steps += f.stats().accepted_steps;
-
-        // Band-limit the pulse edges as the bench recordings do: the
-        // sample nearest each edge takes the interval average.
-        for ((inc, &t_k), defl) in increments[first_inc..]
-            .iter_mut()
-            .zip(&pulse_of_increment)
-            .zip(&deflections)
-        {
+            let PulseStretch {
+                t_k,
+                first,
+                start,
+                mut values,
+                mut deflections_m,
+                ..
+            } = p;
+            values[0].truncate(len);
+            values[1].truncate(len);
+            deflections_m.truncate(len);
+            // Band-limit the pulse edges as the bench recordings do: the
+            // sample nearest each edge takes the interval average.
             for (edge_s, deflection_at_edge_m) in [
                 (t_k, deflection_on_m),
                 (t_k + pulse.width, deflection_off_m),
             ] {
                 let sample = ((edge_s - t0) / dt).round();
-                if sample < inc.start_sample as f64 {
+                if sample < start as f64 || sample >= (start + len) as f64 {
                     continue;
                 }
-                let j = sample as usize - inc.start_sample;
-                if j >= inc.stage_forces_n[stage].len() {
-                    continue;
-                }
+                let j = sample as usize - start;
                 // At the sample, else (the unevaluated sample before the
                 // pulse, on the healthy orbit) at the edge.
-                let deflection_m = if defl[j].is_nan() {
+                let deflection_m = if deflections_m[j].is_nan() {
                     deflection_at_edge_m
                 } else {
-                    defl[j]
+                    deflections_m[j]
                 };
                 let t_i = t0 + sample * dt;
                 let offset = t_i - t_k;
-                // Evaluated (above) at t_r + offset; before the pulse: not at all.
-                let counted_on = offset >= 0.0 && pulse.is_on(t_r + offset);
-                inc.stage_forces_n[stage][j] += pulse_average_correction_n(
+                // Evaluated at t_r + offset; before the pulse: not at all.
+                let counted_on = sample as usize >= first && pulse.is_on(t_r + offset);
+                values[stage][j] += pulse_average_correction_n(
                     drop_n_per_m,
                     deflection_m,
                     counted_on,
                     pulse_on_fraction(&pulse, t_i, dt),
                 );
             }
+            increments.push(ForceIncrement {
+                start_sample: start,
+                stage_forces_n: values.to_vec(),
+            });
         }
     }
+    increments.sort_by_key(|inc| inc.start_sample);
     Ok(Some(WindowedFault {
         increments,
         window_s,

@@ -601,8 +601,9 @@ impl Synthesiser {
 
 /// Housing ring-out kept after a force increment, in settle times
 /// (dimensionless): the free decay falls to [`HOUSING_SETTLE_RESIDUAL`]
-/// squared, 1e-8, far below the integrator's force error.
-pub const INCREMENT_RING_SETTLE_TIMES: usize = 2;
+/// (1e-4), as the recording's own start-up has (on the bench about 1e-4
+/// m/s^2 after a broken tooth's window, 50 times below the sensor noise).
+pub const INCREMENT_RING_SETTLE_TIMES: usize = 1;
 
 /// A force change confined to one stretch of a force series: stage forces
 /// (N) at fine samples `start_sample..start_sample + len`, zero elsewhere.
