@@ -113,7 +113,11 @@ pub fn noise_floor_power(
 ) -> NoiseFloor {
     let n = amplitude.len();
     let blocks = n.div_ceil(FLOOR_BLOCK_BINS);
-    let mut buf: Vec<f64> = Vec::with_capacity(FLOOR_BLOCK_BINS);
+    // Powers are finite and non-negative, whose IEEE bit patterns order as
+    // the numbers do: selecting on the u64 bits picks the same element as
+    // `total_cmp`, with integer comparisons (this is the diagnosis's hot loop).
+    let bits = |v: f64| v.to_bits();
+    let mut buf: Vec<u64> = Vec::with_capacity(FLOOR_BLOCK_BINS);
     // (median of A^2, bins used) per block; NaN when too few bins.
     let mut medians: Vec<(f64, usize)> = Vec::with_capacity(blocks);
     for b in 0..blocks {
@@ -122,7 +126,7 @@ pub fn noise_floor_power(
         buf.extend(
             (lo..hi)
                 .filter(|&k| exclude.is_none_or(|e| !e[k]))
-                .map(|k| amplitude[k] * amplitude[k]),
+                .map(|k| bits(amplitude[k] * amplitude[k])),
         );
         if buf.len() < MIN_BLOCK_BINS {
             medians.push((f64::NAN, 0));
@@ -130,7 +134,7 @@ pub fn noise_floor_power(
         }
         let mid = buf.len() / 2;
         let nb = buf.len();
-        let m = *buf.select_nth_unstable_by(mid, |a, b| a.total_cmp(b)).1;
+        let m = f64::from_bits(*buf.select_nth_unstable(mid).1);
         // Order statistic k = mid + 1 of n exponentials has mean
         // sum_{i = n-k+1}^{n} 1/i times the mean (-> ln 2 for large n);
         // dividing by it makes each block an unbiased estimate of the mean.
@@ -140,14 +144,14 @@ pub fn noise_floor_power(
     let reach = (half_window / FLOOR_BLOCK_BINS).max(1);
     let mut power = vec![0.0; n];
     let mut dof = vec![1.0; n];
-    let mut window: Vec<f64> = Vec::with_capacity(2 * reach + 1);
+    let mut window: Vec<u64> = Vec::with_capacity(2 * reach + 1);
     for b in 0..blocks {
         let (lo_b, hi_b) = (b.saturating_sub(reach), (b + reach + 1).min(blocks));
         window.clear();
         let mut used = 0;
         for &(m, c) in &medians[lo_b..hi_b] {
             if c > 0 {
-                window.push(m);
+                window.push(bits(m));
                 used += c;
             }
         }
@@ -156,13 +160,13 @@ pub fn noise_floor_power(
             // Everything excluded: fall back to all bins (biased up: conservative).
             window.extend(
                 (lo_b * FLOOR_BLOCK_BINS..(hi_b * FLOOR_BLOCK_BINS).min(n))
-                    .map(|k| amplitude[k] * amplitude[k]),
+                    .map(|k| bits(amplitude[k] * amplitude[k])),
             );
             used = window.len();
         }
         let mid = window.len() / 2;
-        let (_, m, _) = window.select_nth_unstable_by(mid, |a, b| a.total_cmp(b));
-        let e = if fallback { *m / LN_2 } else { *m };
+        let m = f64::from_bits(*window.select_nth_unstable(mid).1);
+        let e = if fallback { m / LN_2 } else { m };
         let (lo, hi) = (b * FLOOR_BLOCK_BINS, ((b + 1) * FLOOR_BLOCK_BINS).min(n));
         power[lo..hi].iter_mut().for_each(|f| *f = e);
         dof[lo..hi]

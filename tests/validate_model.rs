@@ -322,3 +322,54 @@ fn chaotic_operating_point_gets_low_confidence() {
     assert!(v.verdict.confidence <= 0.5);
     assert!(v.verdict.reasons.iter().any(|s| s.contains("chaotic")));
 }
+
+/// `--denoise`: the recording is denoised before its diagnosis, so every
+/// noisy simulation is too (the noise level taken from the raw recording).
+/// Denoised sidebands stand higher above a lower floor: compared with
+/// simulations that were not denoised, the recording is unlike all of them.
+#[test]
+fn denoised_recording_is_compared_with_denoised_simulations() {
+    let gb = Gearbox::seed_bench();
+    let raw = model_recording(&gb, &bench_spec(fault3(0.4), 303));
+    let config = gearfault::denoise::DenoiseConfig::default();
+    let denoised = gearfault::denoise::denoise_recording(&raw, &config).unwrap();
+    let opts = DiagnoseOptions {
+        input_speed_rpm: Some(SPEED_RPM),
+        ..Default::default()
+    };
+    let d = diagnose(&denoised, &gb, &opts).unwrap();
+    let with = |denoise: Option<gearfault::denoise::DenoiseConfig>| {
+        let v = ValidationOptions {
+            diagnose: opts.clone(),
+            denoise,
+            ..Default::default()
+        };
+        validate(&raw, &gb, &d, &ModelCache::new(), &v).unwrap()
+    };
+    let matched = with(Some(config.clone()));
+    let sig = matched.signature.as_ref().unwrap();
+    assert_eq!(matched.verdict.verdict, Verdict::Fault);
+    assert!(sig.typical, "closest {}", sig.closest);
+    assert!(matches!(
+        matched.verdict.suspected_gears.first(),
+        Some(2 | 3)
+    ));
+    let unmatched = with(None);
+    let sig_u = unmatched.signature.as_ref().unwrap();
+    let best = |s: &gearfault::diagnose::validate::SignatureComparison| {
+        s.classes
+            .iter()
+            .map(|c| c.mahalanobis_sq)
+            .fold(f64::INFINITY, f64::min)
+    };
+    eprintln!(
+        "closest distance^2: denoised sims {} / raw sims {}",
+        best(sig),
+        best(sig_u)
+    );
+    assert!(best(sig) < best(sig_u));
+    assert!(
+        !sig_u.typical,
+        "raw simulations should not fit a denoised recording"
+    );
+}

@@ -374,20 +374,23 @@ pub fn diagnose_file(
     cache: &ModelCache,
     ws: &mut Workspace,
 ) -> Result<Outcome, crate::Error> {
-    let rec = read_path(path, &settings.import)?;
-    let rec = if settings.denoise {
-        crate::denoise::denoise_recording(&rec, &crate::denoise::DenoiseConfig::default())?
-    } else {
-        rec
+    let raw = read_path(path, &settings.import)?;
+    let denoise = settings
+        .denoise
+        .then(crate::denoise::DenoiseConfig::default);
+    let denoised = match &denoise {
+        Some(config) => Some(crate::denoise::denoise_recording(&raw, config)?),
+        None => None,
     };
+    let rec = denoised.as_ref().unwrap_or(&raw);
     let gearbox = &*settings.gearbox;
     let options = DiagnoseOptions {
         input_speed_rpm: settings.input_rpm,
         ..Default::default()
     };
-    let spectrum = diagnose_with(&rec, gearbox, &options, None, &mut ws.planner)?;
+    let spectrum = diagnose_with(rec, gearbox, &options, None, &mut ws.planner)?;
     let indicators: IndicatorTable = gear_indicators(
-        &rec,
+        rec,
         gearbox,
         spectrum.speed.input_speed_rpm,
         &mut ws.engine,
@@ -396,9 +399,12 @@ pub fn diagnose_file(
         let vopts = ValidationOptions {
             input_torque_n_m: settings.input_torque_n_m,
             diagnose: options.clone(),
+            denoise,
             ..Default::default()
         };
-        match validate(&rec, gearbox, &spectrum, cache, &vopts) {
+        // The raw recording: its noise level is what the simulations get
+        // before they are denoised like it.
+        match validate(&raw, gearbox, &spectrum, cache, &vopts) {
             Ok(v) => (Some(v), None),
             Err(e) => (None, Some(e.to_string())),
         }
@@ -459,7 +465,7 @@ pub fn diagnose_file(
     };
     Ok(Outcome {
         report,
-        recording: rec,
+        recording: denoised.unwrap_or(raw),
         gearbox: settings.gearbox.clone(),
     })
 }

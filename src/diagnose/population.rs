@@ -7,6 +7,7 @@
 use super::regime::{steady_forces, SteadyState};
 use super::windowed::{windowed_fault, HealthyBase, HealthyOrbit};
 use super::{diagnose_with, DiagnoseOptions, Diagnosis};
+use crate::denoise::{denoise_recording, DenoiseConfig};
 use crate::gearbox::Gearbox;
 use crate::model::synthesis::{
     MeshForceSeries, NoiseSpec, Provenance, SynthesisOptions, Synthesiser,
@@ -679,7 +680,8 @@ pub fn align(named: &[(String, f64)], names: &[String]) -> Vec<f64> {
         .collect()
 }
 
-/// Builds (or fetches) the population of `hyps` at `op` with `noise_rms`.
+/// Builds (or fetches) the population of `hyps` at `op` with `noise_rms`,
+/// each noisy simulation denoised with `denoise` when the recording was.
 ///
 /// # Errors
 /// A message when a simulation or a diagnosis of a simulation fails.
@@ -692,11 +694,12 @@ pub fn population(
     noise_rms: &[f64],
     seeds: usize,
     diagnose_options: &DiagnoseOptions,
+    denoise: Option<&DenoiseConfig>,
     allow_periodic: bool,
 ) -> Result<Arc<Population>, String> {
     let noise: Vec<f64> = noise_rms.iter().map(|v| snap_noise(*v)).collect();
     let key = format!(
-        "{}|hyps {:?}|noise {:?}|seeds {seeds}|opts {:?}|periodic {allow_periodic}",
+        "{}|hyps {:?}|noise {:?}|seeds {seeds}|opts {:?}|denoise {denoise:?}|periodic {allow_periodic}",
         op.key, hyps, noise, diagnose_options.sidebands
     );
     cache.get_population(&key, || {
@@ -763,7 +766,11 @@ pub fn population(
                 let seed = POPULATION_SEED
                     .wrapping_add(1_000_003 * c as u64)
                     .wrapping_add(s as u64);
-                let rec = add_noise(&sim_of(c, s).recording, &class_noise[c], seed);
+                let mut rec = add_noise(&sim_of(c, s).recording, &class_noise[c], seed);
+                if let Some(config) = denoise {
+                    rec = denoise_recording(&rec, config)
+                        .map_err(|e| format!("{}: {e}", cleans[c].hypothesis.label()))?;
+                }
                 let d = diagnose_with(&rec, gearbox, &opts, None, planner)
                     .map_err(|e| format!("{}: {e}", cleans[c].hypothesis.label()))?;
                 Ok((features(&d), d, (s == 0).then_some(rec)))

@@ -126,6 +126,11 @@ pub struct ValidationOptions {
     pub periodic_shortcut: bool,
     /// Whether to scan speeds for a periodic range when not periodic (default true).
     pub regime_scan: bool,
+    /// Wavelet denoising the recording went through before its diagnosis
+    /// (`--denoise`; default `None`). Every noisy simulation goes through
+    /// it too; the recording passed to [`validate`] is then the raw one,
+    /// whose noise level the simulations get before denoising.
+    pub denoise: Option<crate::denoise::DenoiseConfig>,
 }
 
 impl Default for ValidationOptions {
@@ -140,6 +145,7 @@ impl Default for ValidationOptions {
             diagnose: DiagnoseOptions::default(),
             periodic_shortcut: true,
             regime_scan: true,
+            denoise: None,
         }
     }
 }
@@ -580,6 +586,7 @@ pub fn validate(
                 &det.noise_rms,
                 options.seeds,
                 &options.diagnose,
+                options.denoise.as_ref(),
                 options.periodic_shortcut,
             )
         },
