@@ -389,12 +389,8 @@ pub fn diagnose_file(
         ..Default::default()
     };
     let spectrum = diagnose_with(rec, gearbox, &options, None, &mut ws.planner)?;
-    let indicators: IndicatorTable = gear_indicators(
-        rec,
-        gearbox,
-        spectrum.speed.input_speed_rpm,
-        &mut ws.engine,
-    )?;
+    let indicators: IndicatorTable =
+        gear_indicators(rec, gearbox, spectrum.speed.input_speed_rpm, &mut ws.engine)?;
     let (validation, validation_error) = if settings.model {
         let vopts = ValidationOptions {
             input_torque_n_m: settings.input_torque_n_m,
