@@ -96,6 +96,12 @@ pub const SPEED_CHECK_FRACTION: f64 = 0.3;
 /// is taken to be wrong and the refined one is simulated; the frequency
 /// check reports either way.
 pub const GIVEN_SPEED_TRUST_REL: f64 = 0.01;
+/// Log-likelihood margin (nats) between the two best gears on one shaft
+/// below which the verdict asks to inspect both. Measured with
+/// `examples/naming_rates.rs` at 60 r/min over 20 s, degree 0.4: the wrong
+/// gear won by at most 8.1 (gear 3 named for a gear-2 fault), the right one
+/// by 0.3-14.5; at the bench point (35 r/min, 50 s) gear 3 wins by 58.
+pub const SAME_SHAFT_DECISIVE_NATS: f64 = 10.0;
 /// Relative speed step of the regime scan (dimensionless).
 pub const SCAN_STEP_REL: f64 = 0.05;
 /// Scan steps on each side of the operating point.
@@ -748,11 +754,11 @@ pub fn validate(
                 .find(|x| x.number == g)
                 .map(|x| x.shaft.as_str())
         };
+        let margin = ll1 - ll2;
         if let (Some(a), Some(b)) = (shaft_of(*first), shaft_of(*second)) {
-            if a == b {
+            if a == b && margin < SAME_SHAFT_DECISIVE_NATS {
                 reasons.push(format!(
-                    "Gears {first} and {second} turn together on the {a} shaft; the model prefers gear {first} by {:.1} in log-likelihood, so inspect both if gear {first} is sound.",
-                    ll1 - ll2
+                    "Gears {first} and {second} turn together on the {a} shaft and the model barely tells them apart (log-likelihood margin {margin:.1}): inspect both."
                 ));
             }
         }
