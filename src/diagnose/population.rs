@@ -918,6 +918,7 @@ mod tests {
     use super::*;
     use crate::gearbox::Gearbox;
     use std::collections::BTreeSet;
+    use std::f64::consts::PI;
 
     /// Brute force: the set of pulse phases (mod the healthy cycle, in
     /// units u) a long record visits, for every shift by whole mesh
@@ -937,6 +938,65 @@ mod tests {
             })
             .collect();
         sets.len()
+    }
+
+    fn one_channel(samples: Vec<f64>) -> Recording {
+        Recording {
+            sample_rate_hz: 512.0,
+            channels: vec![Channel {
+                name: "y".into(),
+                unit: None,
+                samples,
+            }],
+            source: "test".into(),
+            metadata: Vec::new(),
+        }
+    }
+
+    /// Relative sampling error allowed on a floor estimate from ~5000 bins
+    /// (the median of exponentials: ~1.5 % sd at this count; 3 sd).
+    const FLOOR_ESTIMATE_REL: f64 = 0.05;
+
+    #[test]
+    fn matched_noise_reproduces_the_floor_through_the_real_pipeline() {
+        let fs = 512.0;
+        let n = 512 * 20;
+        let t = |i: usize| i as f64 / fs;
+        let target = 0.005;
+        let mut planner = SpectrumPlanner::new();
+        // A pure tone has no floor of its own: the matched noise is the target.
+        let tone = one_channel(
+            (0..n)
+                .map(|i| 0.5 * (2.0 * PI * 10.3 * t(i)).sin())
+                .collect(),
+        );
+        let m = matched_noise_rms(&tone, &[target], &mut planner)[0];
+        assert!((m / target - 1.0).abs() < FLOOR_ESTIMATE_REL, "tone: {m}");
+        // A dense comb (a broken tooth's shaft-rate lines across the band)
+        // lifts the median bin: less noise is needed, and adding it in the
+        // time domain gives the target back through estimate_noise_rms.
+        let comb = one_channel(
+            (0..n)
+                .map(|i| {
+                    (1..600)
+                        .map(|k| 0.004 * (2.0 * PI * 0.4167 * k as f64 * t(i) + k as f64).sin())
+                        .sum()
+                })
+                .collect(),
+        );
+        let m = matched_noise_rms(&comb, &[target], &mut planner)[0];
+        assert!(m < 0.9 * target, "comb: {m}");
+        let noisy = add_noise(&comb, &[m], 7);
+        let e = estimate_noise_rms(&noisy, &mut planner)[0];
+        assert!(
+            (e / target - 1.0).abs() < FLOOR_ESTIMATE_REL,
+            "comb: {e} vs {target}"
+        );
+        let naive = estimate_noise_rms(&add_noise(&comb, &[target], 7), &mut planner)[0];
+        assert!(
+            naive > (1.0 + FLOOR_ESTIMATE_REL) * target,
+            "the naive floor overshoots: {naive}"
+        );
     }
 
     #[test]

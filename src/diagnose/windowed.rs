@@ -263,8 +263,13 @@ pub fn windowed_fault(
                         break 'samples;
                     }
                     cursor += 1;
-                    if i < 0 || i as usize >= n || !f.dense_into(t_eval, &mut y) {
+                    if i < 0 || i as usize >= n {
                         continue;
+                    }
+                    if !f.dense_into(t_eval, &mut y) {
+                        // Cannot happen (t_eval lies in the last step); a
+                        // missing sample would misalign the stretch.
+                        return Ok(None);
                     }
                     let i = i as usize;
                     let fm = faulty.mesh_forces_n(t_eval, &y);
