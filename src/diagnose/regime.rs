@@ -1,17 +1,14 @@
 //! Steady-state simulation of the gear model for validation: the periodic
 //! shortcut (simulate one forcing period, verify it repeats, evaluate the
 //! orbit at every sample's phase), the full-simulation fallback, and a
-//! short orbit check (Poincare strobe at T2, 0-1 test, Benettin exponent)
-//! for the regime and the speed scan.
-//!
-//! TODO(lead): switch the orbit check to `crate::model::orbit` once it is
-//! merged; this private version uses the same pieces (Dopri5 strobes,
-//! [`find_period`], [`zero_one_test`], [`BenettinAccumulator`]).
+//! short orbit check ([`crate::model::orbit::analyse_orbit`] at T2 strobes:
+//! period, 0-1 test, Lyapunov exponent) for the regime and the speed scan.
 
-use crate::model::analysis::{find_period, zero_one_test, BenettinAccumulator, ZeroOneOptions};
 use crate::model::dynamics::dead_zone;
 use crate::model::integrator::{Dopri5, StepperOptions};
+use crate::model::orbit::{analyse_orbit, OrbitClass, OrbitError, OrbitOptions, Strobe};
 use crate::model::recording::{pulse_average_correction_n, pulse_on_fraction};
+use crate::model::Span;
 use crate::model::{GearModel, ModelError, SYNTHESIS_RTOL};
 use serde::Serialize;
 
@@ -29,14 +26,6 @@ pub const INITIAL_TRANSIENT_MESH_PERIODS: f64 = 20.0;
 /// integrator's own 2.4e-3 N at [`SYNTHESIS_RTOL`] and far below the bench
 /// noise's 0.4 N force equivalent.
 pub const PERIODICITY_TOLERANCE: f64 = 1e-5;
-
-/// Strobe-point tolerance of the orbit check (scaled state, dimensionless):
-/// looser than [`PERIODICITY_TOLERANCE`] because the orbit check's
-/// transient is short.
-pub const STROBE_TOLERANCE: f64 = 1e-3;
-
-/// Benettin reference separation (scaled state, dimensionless).
-const LYAPUNOV_SEPARATION: f64 = 1e-7;
 
 /// Absolute tolerance of the validation runs in b1 (dimensionless), with
 /// relative tolerance [`SYNTHESIS_RTOL`]: the same as the bench recordings
@@ -365,72 +354,48 @@ pub const ORBIT_TRANSIENT_CAP_S: f64 = 2.0;
 /// [`crate::model::analysis::DEFAULT_CHAOS_THRESHOLD_K`].
 pub const CHAOS_THRESHOLD_K: f64 = crate::model::analysis::DEFAULT_CHAOS_THRESHOLD_K;
 
-/// Short orbit check of `model`: strobe at T2 after a transient; periodic
-/// when [`find_period`] finds a period within [`STROBE_TOLERANCE`], else
-/// the 0-1 test decides; the Lyapunov exponent by a twin trajectory.
+/// Short orbit check of `model` by [`analyse_orbit`]: strobed at T2 after
+/// a transient of [`OrbitCheckOptions::transient_mesh_periods`] (at most
+/// [`ORBIT_TRANSIENT_CAP_S`]), [`OrbitCheckOptions::strobes`] strobes;
+/// periodic when the section repeats, else the 0-1 test decides; the
+/// Lyapunov exponent from the variational equations. At the validation
+/// tolerances (the synthesis's), which a regime verdict does not need
+/// tighter.
 ///
 /// # Errors
-/// [`ModelError`] for a failed integration.
+/// [`OrbitError`] for a failed integration.
 pub fn orbit_check(
     model: &GearModel,
     options: &OrbitCheckOptions,
-) -> Result<OrbitCheck, ModelError> {
+) -> Result<OrbitCheck, OrbitError> {
     let t2 = model.mesh_period_s(1);
-    let t_tr = (options.transient_mesh_periods * model.mesh_period_s(0)).min(ORBIT_TRANSIENT_CAP_S);
-    let s = scale(model);
-    let mut a = stepper(model, 0.0, model.static_equilibrium())?;
-    a.advance_to(t_tr)?;
-    let mut twin = if options.lyapunov {
-        let mut y = *a.state();
-        y[0] += LYAPUNOV_SEPARATION / s[0];
-        Some((
-            stepper(model, t_tr, y)?,
-            BenettinAccumulator::new(LYAPUNOV_SEPARATION).ok(),
-        ))
-    } else {
-        None
-    };
-    let mut pts: Vec<[f64; 4]> = Vec::with_capacity(options.strobes);
-    for k in 1..=options.strobes {
-        let t = t_tr + k as f64 * t2;
-        a.advance_to(t)?;
-        let y = *a.state();
-        pts.push([y[0] * s[0], y[1] * s[1], y[2] * s[2], y[3] * s[3]]);
-        if let Some((b, acc)) = twin.as_mut() {
-            b.advance_to(t)?;
-            let yb = *b.state();
-            let mut d: Vec<f64> = (0..4).map(|i| (yb[i] - y[i]) * s[i]).collect();
-            if let Some(acc) = acc.as_mut() {
-                if acc.renormalise(&mut d, t2).is_ok() {
-                    let mut y2 = y;
-                    for i in 0..4 {
-                        y2[i] += d[i] / s[i];
-                    }
-                    b.reset(t, y2)?;
-                }
-            }
-        }
-    }
-    let period = find_period(&pts, STROBE_TOLERANCE, options.max_period)
-        .ok()
-        .flatten();
-    let x2: Vec<f64> = pts.iter().map(|p| p[2]).collect();
-    let k = zero_one_test(&x2, &ZeroOneOptions::default())
-        .ok()
-        .map(|r| r.k);
-    let regime = match (period, k) {
-        (Some(_), _) => RegimeKind::Periodic,
-        (None, Some(k)) if k >= CHAOS_THRESHOLD_K => RegimeKind::Chaotic,
-        (None, Some(_)) => RegimeKind::QuasiPeriodic,
-        (None, None) => RegimeKind::Chaotic,
+    let transient_s =
+        (options.transient_mesh_periods * model.mesh_period_s(0)).min(ORBIT_TRANSIENT_CAP_S);
+    let a = analyse_orbit(
+        model,
+        &OrbitOptions {
+            transient: Some(Span::Seconds(transient_s)),
+            record: Span::Seconds(options.strobes as f64 * t2),
+            strobe: Strobe::T2,
+            max_period: options.max_period,
+            lyapunov: options.lyapunov,
+            rtol: SYNTHESIS_RTOL,
+            atol_b1: ATOL_B1,
+            ..OrbitOptions::default()
+        },
+    )?;
+    let (regime, strobe_points) = match a.class {
+        OrbitClass::Periodic { period } => (RegimeKind::Periodic, Some(period)),
+        OrbitClass::QuasiPeriodic => (RegimeKind::QuasiPeriodic, None),
+        OrbitClass::Chaotic => (RegimeKind::Chaotic, None),
     };
     Ok(OrbitCheck {
         speed_rpm: model.input_speed_rpm(),
         omega1: model.omega1(),
         regime,
-        strobe_points: period,
-        zero_one_k: k,
-        lyapunov_per_s: twin.and_then(|(_, acc)| acc.and_then(|a| a.exponent())),
+        strobe_points,
+        zero_one_k: a.zero_one_k,
+        lyapunov_per_s: a.lyapunov_per_s,
     })
 }
 

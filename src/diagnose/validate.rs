@@ -127,8 +127,9 @@ pub struct ValidationOptions {
     pub detection_rate: f64,
     /// The pipeline options the recording was diagnosed with (default: defaults).
     pub diagnose: DiagnoseOptions,
-    /// Whether the periodic shortcut may be used (default true; false forces
-    /// full simulations, for tests and benchmarks).
+    /// Whether the periodic shortcut (healthy) and the fault windows on the
+    /// healthy orbit ([`super::windowed`]) may be used (default true; false
+    /// forces full simulations, for tests and benchmarks).
     pub periodic_shortcut: bool,
     /// Whether to scan speeds for a periodic range when not periodic (default true).
     pub regime_scan: bool,
