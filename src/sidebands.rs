@@ -179,6 +179,17 @@ pub fn noise_floor_power(
     NoiseFloor { power, dof }
 }
 
+/// Length of the spectrum prefix that decides [`noise_floor_power`] at
+/// bins `0..=last_bin`: their floor blocks and the `half_window` reach of
+/// the block medians around them, in whole blocks. A spectrum cut there has
+/// the same floor at those bins as the whole one (the clamp at
+/// `FLOOR_RELATIVE_MIN` of the maximum aside, which never binds on a
+/// physical spectrum).
+pub fn floor_support_bins(last_bin: usize, half_window: usize) -> usize {
+    let reach = (half_window / FLOOR_BLOCK_BINS).max(1);
+    (last_bin / FLOOR_BLOCK_BINS + reach + 1) * FLOOR_BLOCK_BINS
+}
+
 /// Upper tail of `Gamma(n, 1)` at `z`: `exp(-z) sum_{j<n} z^j / j!`
 /// (the p-value of `n` summed `Exp(1)` powers with a known floor).
 pub fn gamma_upper_tail(n: usize, z: f64) -> f64 {
@@ -797,6 +808,29 @@ pub fn sideband_families(
     families
 }
 
+/// Bins of an envelope spectrum of `bins` bins that [`envelope_families`]
+/// reads: up to the highest shaft harmonic it tests, with the search and
+/// the floor's support ([`floor_support_bins`]). The envelope's shaft lines
+/// lie in its lowest few Hz; the floor of the other bins is not needed,
+/// and skipping it saves a third of a diagnosis's floor work.
+pub fn envelope_band_bins(
+    kin: &crate::gearbox::Kinematics,
+    opts: &SidebandOptions,
+    freq_step_hz: f64,
+    bins: usize,
+) -> usize {
+    let nyquist_hz = bins.saturating_sub(1) as f64 * freq_step_hz;
+    let top_hz = kin
+        .shafts
+        .iter()
+        .flat_map(|s| (1..=opts.envelope_harmonics).map(move |h| s.freq_hz * h as f64))
+        .filter(|f| *f < nyquist_hz)
+        .fold(0.0, f64::max);
+    // test_line reads the search range; its end stays below the last bin.
+    let last_bin = (top_hz / freq_step_hz).round() as usize + opts.search_bins + 2;
+    floor_support_bins(last_bin, opts.floor_half_window_bins).min(bins)
+}
+
 /// Envelope-spectrum lines at each shaft's rate and its harmonics.
 pub fn envelope_families(
     spec: &CombinedSpectrum,
@@ -854,6 +888,34 @@ mod tests {
         }
         // n = 1: F(2, 2m) tail (1 + z/m)^-m.
         assert!((compound_upper_tail(1, 5.0, 10.0) - 1.5f64.powi(-10)).abs() < 1e-15);
+    }
+
+    #[test]
+    fn floor_of_a_cut_spectrum_matches_the_whole_one_over_its_support() {
+        use rand::SeedableRng;
+        use rand_distr::{Distribution, Exp1};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+        let n = 12_801;
+        let amp: Vec<f64> = (0..n)
+            .map(|k| {
+                let p: f64 = Exp1.sample(&mut rng);
+                (p * (1.0 + k as f64 / 500.0)).sqrt()
+            })
+            .collect();
+        let exclude: Vec<bool> = (0..n).map(|k| k % 97 < 3).collect();
+        for half_window in [16, 128, 300] {
+            let whole = noise_floor_power(&amp, Some(&exclude), half_window);
+            for last in [0, 40, 333, 2000] {
+                let cut = floor_support_bins(last, half_window);
+                let part = noise_floor_power(&amp[..cut], Some(&exclude[..cut]), half_window);
+                assert_eq!(
+                    &part.power[..=last],
+                    &whole.power[..=last],
+                    "{half_window} {last}"
+                );
+                assert_eq!(&part.dof[..=last], &whole.dof[..=last]);
+            }
+        }
     }
 
     #[test]

@@ -18,7 +18,6 @@
 
 use realfft::RealFftPlanner;
 use rustfft::num_complex::Complex;
-use rustfft::FftPlanner;
 use serde::Serialize;
 use std::collections::HashMap;
 use std::f64::consts::PI;
@@ -358,7 +357,6 @@ pub fn interpolate_peak(
 /// ```
 pub struct SpectrumPlanner {
     real: RealFftPlanner<f64>,
-    complex: FftPlanner<f64>,
     windows: HashMap<(Window, usize), Arc<[f64]>>,
     time: Vec<f64>,
     freq: Vec<Complex<f64>>,
@@ -399,7 +397,6 @@ impl SpectrumPlanner {
     pub fn new() -> Self {
         Self {
             real: RealFftPlanner::new(),
-            complex: FftPlanner::new(),
             windows: HashMap::new(),
             time: Vec::new(),
             freq: Vec::new(),
@@ -550,8 +547,10 @@ impl SpectrumPlanner {
     }
 
     /// Hilbert envelope `|x + i H(x)|` into `out`, with the analytic signal
-    /// made by FFT as `scipy.signal.hilbert` makes it (positive frequencies
-    /// doubled, negative ones zeroed, DC and Nyquist kept once).
+    /// `scipy.signal.hilbert` makes (positive frequencies doubled, negative
+    /// ones zeroed, DC and Nyquist kept once). Its real part is `x` itself,
+    /// so only `H(x)` is computed: one real inverse FFT of `-i sign(f) X(f)`,
+    /// half the work of the complex inverse of the analytic spectrum.
     ///
     /// # Errors
     /// [`SpectrumError::EmptySignal`] or [`SpectrumError::NonFinite`].
@@ -561,32 +560,109 @@ impl SpectrumPlanner {
         out: &mut Vec<f64>,
     ) -> Result<(), SpectrumError> {
         check_input(samples, 1.0)?;
+        self.time.clear();
+        self.time.extend_from_slice(samples);
+        self.rfft(samples.len());
+        self.envelope_from_freq(samples, 0.0, out);
+        Ok(())
+    }
+
+    /// The envelope of `samples - offset` from the spectrum of `samples` in
+    /// `self.freq` (an offset has no quadrature part: `H` is the same).
+    fn envelope_from_freq(&mut self, samples: &[f64], offset: f64, out: &mut Vec<f64>) {
+        let n = samples.len();
+        // -i X = (im, -re); DC and (even n) Nyquist have no quadrature part.
+        self.analytic.clear();
+        self.analytic
+            .extend(self.freq.iter().map(|c| Complex::new(c.im, -c.re)));
+        self.analytic[0] = Complex::default();
+        if n.is_multiple_of(2) {
+            self.analytic[n / 2] = Complex::default();
+        }
+        let plan = self.real.plan_fft_inverse(n);
+        self.time.resize(n, 0.0);
+        self.scratch
+            .resize(plan.get_scratch_len(), Complex::default());
+        plan.process_with_scratch(&mut self.analytic, &mut self.time, &mut self.scratch)
+            .expect("buffer lengths match the plan and the DC/Nyquist bins are real");
+        let inv_n = 1.0 / n as f64;
+        out.clear();
+        out.extend(samples.iter().zip(&self.time).map(|(x, h)| {
+            let (x, h) = (x - offset, h * inv_n);
+            (x * x + h * h).sqrt()
+        }));
+    }
+
+    /// The Hann amplitude spectrum of `samples` and that of their Hilbert
+    /// envelope, both with the mean removed and unpadded: what
+    /// [`SpectrumPlanner::amplitude_into`] and
+    /// [`SpectrumPlanner::envelope_spectrum`] give with
+    /// [`AmplitudeOptions::default`], from one forward FFT of the samples
+    /// shared by both (the diagnosis needs both for every axis).
+    ///
+    /// The periodic Hann window is `0.5 - 0.25 e^{i 2 pi n/N} - 0.25
+    /// e^{-i 2 pi n/N}`, so the windowed spectrum is the three-tap
+    /// convolution `0.5 X[k] - 0.25 (X[k-1] + X[k+1])` of the unwindowed
+    /// one (Harris 1978, Proc. IEEE 66(1), sec. V), with `X[0] = 0` for the
+    /// mean removed; the envelope takes the same `X`.
+    ///
+    /// # Errors
+    /// As [`SpectrumPlanner::amplitude_into`].
+    pub fn hann_amplitude_and_envelope_into(
+        &mut self,
+        samples: &[f64],
+        sample_rate_hz: f64,
+        amplitude: &mut Vec<f64>,
+        envelope_amplitude: &mut Vec<f64>,
+    ) -> Result<(), SpectrumError> {
+        check_input(samples, sample_rate_hz)?;
         let n = samples.len();
         self.time.clear();
         self.time.extend_from_slice(samples);
         self.rfft(n);
-        self.analytic.clear();
-        self.analytic.resize(n, Complex::default());
-        let half = n.div_ceil(2); // bins 1..half are doubled
-        self.analytic[0] = self.freq[0];
-        for k in 1..half {
-            self.analytic[k] = self.freq[k] * 2.0;
-        }
+        let sum_w: f64 = self.window(Window::Hann, n).iter().sum();
+        let bins = self.freq.len();
+        let x = &self.freq;
+        // Mean removed: X[0] = 0; X[-k] = conj(X[k]) and, past the last
+        // bin, X[k] = conj(X[n - k]).
+        let at = |k: usize| {
+            let (j, mirrored) = if k < bins { (k, false) } else { (n - k, true) };
+            match (j, mirrored) {
+                (0, _) => Complex::default(),
+                (_, false) => x[j],
+                (_, true) => x[j].conj(),
+            }
+        };
+        let scale = 2.0 / sum_w;
+        amplitude.clear();
+        amplitude.extend((0..bins).map(|k| {
+            let below = if k == 0 { at(1).conj() } else { at(k - 1) };
+            let c = at(k) * 0.5 - (below + at(k + 1)) * 0.25;
+            scale * c.norm_sqr().sqrt()
+        }));
+        amplitude[0] *= 0.5;
         if n.is_multiple_of(2) {
-            self.analytic[n / 2] = self.freq[n / 2];
+            amplitude[bins - 1] *= 0.5;
         }
-        let plan = self.complex.plan_fft_inverse(n);
-        self.scratch
-            .resize(plan.get_inplace_scratch_len(), Complex::default());
-        plan.process_with_scratch(&mut self.analytic, &mut self.scratch);
-        let inv_n = 1.0 / n as f64;
-        out.clear();
-        out.extend(self.analytic.iter().map(|c| c.norm_sqr().sqrt() * inv_n));
-        Ok(())
+        let mean = samples.iter().sum::<f64>() / n as f64;
+        let mut env = std::mem::take(&mut self.envelope);
+        self.envelope_from_freq(samples, mean, &mut env);
+        let result = self.amplitude_into(
+            &env,
+            sample_rate_hz,
+            &AmplitudeOptions::default(),
+            envelope_amplitude,
+        );
+        self.envelope = env;
+        result.map(|_| ())
     }
 
     /// Amplitude spectrum of the Hilbert envelope with its mean removed, so
-    /// that an AM tone `A (1 + m cos(2 pi fm t)) cos(2 pi fc t)` reads `m A` at `fm`.
+    /// that an AM tone `A (1 + m cos(2 pi fm t)) cos(2 pi fc t)` reads `m A`
+    /// at `fm`. With `options.remove_mean` the signal's own mean is removed
+    /// before the envelope is taken: an offset (gravity on a DC-coupled
+    /// axis) would otherwise dominate the envelope and leave the carrier's
+    /// spectrum in it instead of its modulation.
     ///
     /// # Errors
     /// As [`SpectrumPlanner::amplitude_into`].
@@ -597,8 +673,16 @@ impl SpectrumPlanner {
         options: &AmplitudeOptions,
     ) -> Result<Spectrum, SpectrumError> {
         check_input(samples, sample_rate_hz)?;
+        let offset = if options.remove_mean {
+            samples.iter().sum::<f64>() / samples.len() as f64
+        } else {
+            0.0
+        };
         let mut env = std::mem::take(&mut self.envelope);
-        self.envelope_into(samples, &mut env)?;
+        self.time.clear();
+        self.time.extend_from_slice(samples);
+        self.rfft(samples.len());
+        self.envelope_from_freq(samples, offset, &mut env);
         let opts = AmplitudeOptions {
             remove_mean: true,
             ..*options

@@ -356,3 +356,44 @@ fn welch_of_white_noise_integrates_to_its_variance() {
     // ~1500 averaged segments: relative standard error about 1 %; 5 sigma.
     assert!((total / (sigma * sigma) - 1.0).abs() < 0.05, "{total}");
 }
+
+/// The shared-FFT Hann amplitude and envelope spectra equal the separate
+/// time-domain ones (window applied in time, Hilbert envelope), to
+/// round-off, for even and odd lengths and a large DC offset (gravity on
+/// an accelerometer axis), and the envelope carries an AM tone's depth.
+#[test]
+fn shared_fft_amplitude_and_envelope_match_the_separate_ones() {
+    let mut rng = ChaCha8Rng::seed_from_u64(41);
+    let mut planner = SpectrumPlanner::new();
+    let opts = AmplitudeOptions::default();
+    for n in [2usize, 3, 64, 1001, 4096] {
+        let fs = 512.0;
+        let x: Vec<f64> = (0..n)
+            .map(|j| {
+                let t = j as f64 / fs;
+                9.81 + (1.0 + 0.3 * (2.0 * PI * 3.0 * t).cos()) * (2.0 * PI * 97.3 * t).cos()
+                    + 0.1 * rng.gen_range(-1.0..1.0)
+            })
+            .collect();
+        let (mut amp, mut env) = (Vec::new(), Vec::new());
+        planner
+            .hann_amplitude_and_envelope_into(&x, fs, &mut amp, &mut env)
+            .unwrap();
+        let mut amp_ref = Vec::new();
+        planner.amplitude_into(&x, fs, &opts, &mut amp_ref).unwrap();
+        let env_ref = planner.envelope_spectrum(&x, fs, &opts).unwrap().values;
+        for (got, want) in [(&amp, &amp_ref), (&env, &env_ref)] {
+            assert_eq!(got.len(), want.len(), "n {n}");
+            let peak = want.iter().cloned().fold(0.0, f64::max);
+            for (k, (g, w)) in got.iter().zip(want.iter()).enumerate() {
+                assert!((g - w).abs() <= 1e-12 * peak, "n {n} bin {k}: {g} vs {w}");
+            }
+        }
+        // The AM tone: the envelope's line at 3 Hz reads m A = 0.3 despite
+        // the offset (the 4096-sample record holds whole cycles of 3 Hz).
+        if n == 4096 {
+            let bin = (3.0 * n as f64 / fs).round() as usize;
+            assert!((env[bin] - 0.3).abs() < 0.01, "{}", env[bin]);
+        }
+    }
+}

@@ -30,10 +30,11 @@ pub mod windowed;
 use crate::gearbox::{Gearbox, ShaftRate};
 use crate::recording::Recording;
 use crate::sidebands::{
-    envelope_families, exclusion_mask, known_lines, measure_mesh_lines, mesh_specs,
-    sideband_families, CombinedSpectrum, EnvelopeFamily, MeshLine, SidebandFamily, SidebandOptions,
+    envelope_band_bins, envelope_families, exclusion_mask, known_lines, measure_mesh_lines,
+    mesh_specs, sideband_families, CombinedSpectrum, EnvelopeFamily, MeshLine, SidebandFamily,
+    SidebandOptions,
 };
-use crate::spectrum::{AmplitudeOptions, SpectrumError, SpectrumPlanner, Window};
+use crate::spectrum::{SpectrumError, SpectrumPlanner, Window};
 use serde::Serialize;
 
 pub use verdict::{Decision, Verdict};
@@ -232,10 +233,11 @@ pub struct Diagnosis {
 /// where `--denoise` plugs in [`crate::denoise`]. `None`: the raw samples.
 pub type Preprocess<'a> = Option<&'a dyn Fn(&[f64]) -> Vec<f64>>;
 
-fn combined_rms(channels: &[Vec<f64>]) -> f64 {
+fn combined_rms<S: AsRef<[f64]>>(channels: &[S]) -> f64 {
     channels
         .iter()
         .map(|x| {
+            let x = x.as_ref();
             let n = x.len() as f64;
             let mean = x.iter().sum::<f64>() / n;
             x.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n
@@ -290,28 +292,29 @@ pub fn diagnose_with(
     }
     let fs = recording.sample_rate_hz;
     let opts = &options.sidebands;
-    let signals: Vec<Vec<f64>> = recording
+    let signals: Vec<std::borrow::Cow<[f64]>> = recording
         .channels
         .iter()
-        .map(|c| preprocess.map_or_else(|| c.samples.clone(), |f| f(&c.samples)))
+        .map(|c| match preprocess {
+            Some(f) => std::borrow::Cow::Owned(f(&c.samples)),
+            None => std::borrow::Cow::Borrowed(c.samples.as_slice()),
+        })
         .collect();
-    let amp_opts = AmplitudeOptions {
-        window: Window::Hann,
-        fft_len: None,
-        remove_mean: true,
-    };
     let spectrum_err = |c: &str, source| DiagnoseError::Spectrum {
         source_name: recording.source.clone(),
         channel: c.to_string(),
         source,
     };
+    // Per axis the amplitude spectrum and the envelope's, from one FFT.
     let mut axes = Vec::with_capacity(signals.len());
+    let mut env_axes = Vec::with_capacity(signals.len());
     for (c, x) in recording.channels.iter().zip(&signals) {
-        let mut out = Vec::new();
+        let (mut amplitude, mut envelope) = (Vec::new(), Vec::new());
         planner
-            .amplitude_into(x, fs, &amp_opts, &mut out)
+            .hann_amplitude_and_envelope_into(x, fs, &mut amplitude, &mut envelope)
             .map_err(|e| spectrum_err(&c.name, e))?;
-        axes.push(out);
+        axes.push(amplitude);
+        env_axes.push(envelope);
     }
     let df = fs / n as f64;
     let nyquist_hz = fs / 2.0;
@@ -369,19 +372,14 @@ pub fn diagnose_with(
     let families = sideband_families(&spec, &specs, &lines, rms, opts);
 
     // Envelope spectra: shaft-rate harmonics.
-    let mut env_axes = Vec::with_capacity(signals.len());
-    for (c, x) in recording.channels.iter().zip(&signals) {
-        let s = planner
-            .envelope_spectrum(x, fs, &amp_opts)
-            .map_err(|e| spectrum_err(&c.name, e))?;
-        env_axes.push(s.values);
-    }
     let env_lines: Vec<f64> = kin
         .shafts
         .iter()
         .flat_map(|s| (1..=opts.envelope_harmonics).map(move |h| s.freq_hz * h as f64))
         .collect();
-    let env_mask = exclusion_mask(env_axes[0].len(), df, &env_lines, opts.exclusion_bins);
+    let band = envelope_band_bins(&kin, opts, df, env_axes[0].len());
+    env_axes.iter_mut().for_each(|a| a.truncate(band));
+    let env_mask = exclusion_mask(band, df, &env_lines, opts.exclusion_bins);
     let env_spec = CombinedSpectrum::from_axes(
         &env_axes,
         df,
