@@ -1,6 +1,8 @@
 //! Spectrum of 25,600 samples (50 s at 512 Hz): amplitude (Hann), Welch,
-//! envelope spectrum, with a reused planner.
+//! envelope spectrum, both from one FFT, and the noise floor of the
+//! 12,801-bin amplitude spectrum, with a reused planner.
 use criterion::{criterion_group, criterion_main, Criterion};
+use gearfault::sidebands::{noise_floor_power, SidebandOptions};
 use gearfault::spectrum::{AmplitudeOptions, SpectrumPlanner, WelchOptions};
 use rand::SeedableRng;
 use rand_distr::{Distribution, StandardNormal};
@@ -25,6 +27,23 @@ fn bench(c: &mut Criterion) {
     });
     c.bench_function("envelope_spectrum_25600", |b| {
         b.iter(|| planner.envelope_spectrum(&x, 512.0, &opts).unwrap())
+    });
+    let mut env = Vec::new();
+    c.bench_function("hann_amplitude_and_envelope_25600", |b| {
+        b.iter(|| {
+            planner
+                .hann_amplitude_and_envelope_into(&x, 512.0, &mut out, &mut env)
+                .unwrap()
+        })
+    });
+    planner.amplitude_into(&x, 512.0, &opts, &mut out).unwrap();
+    let half_window = SidebandOptions::default().floor_half_window_bins;
+    let exclude: Vec<bool> = (0..out.len()).map(|k| k % 50 < 5).collect();
+    c.bench_function("noise_floor_12801_bins", |b| {
+        b.iter(|| noise_floor_power(&out, None, half_window))
+    });
+    c.bench_function("noise_floor_12801_bins_10pc_excluded", |b| {
+        b.iter(|| noise_floor_power(&out, Some(&exclude), half_window))
     });
 }
 

@@ -158,6 +158,34 @@ fn dot(x: &[f64], h: &[f64]) -> f64 {
     acc.iter().sum::<f64>() + tail
 }
 
+/// Sum of `f(x)` over `x` with eight independent accumulators (as [`dot`]):
+/// it vectorises, where a plain `sum()` is one serial chain of additions
+/// (a 25,600-sample mean took 34 us that way). The partial sums are added
+/// pairwise, so the rounding error is no worse than the serial sum's.
+#[inline]
+pub fn sum_lanes(x: &[f64], f: impl Fn(f64) -> f64) -> f64 {
+    const LANES: usize = 8;
+    let mut acc = [0.0; LANES];
+    let chunks = x.chunks_exact(LANES);
+    let tail: f64 = chunks.remainder().iter().map(|v| f(*v)).sum();
+    for c in chunks {
+        for i in 0..LANES {
+            acc[i] += f(c[i]);
+        }
+    }
+    acc.iter().sum::<f64>() + tail
+}
+
+/// Index of the first non-finite value of `x`, if any; the common all-finite
+/// case is one vectorised pass (`0 v` is 0 for a finite `v`, NaN otherwise).
+pub fn first_non_finite(x: &[f64]) -> Option<usize> {
+    if sum_lanes(x, |v| 0.0 * v) == 0.0 {
+        None
+    } else {
+        x.iter().position(|v| !v.is_finite())
+    }
+}
+
 /// Anti-alias decimation from a fine rate to an acquisition rate in one or
 /// two Kaiser FIR stages, with zero group delay.
 ///

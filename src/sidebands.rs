@@ -117,29 +117,42 @@ pub fn noise_floor_power(
     // the numbers do: selecting on the u64 bits picks the same element as
     // `total_cmp`, with integer comparisons (this is the diagnosis's hot loop).
     let bits = |v: f64| v.to_bits();
-    let mut buf: Vec<u64> = Vec::with_capacity(FLOOR_BLOCK_BINS);
+    // Order statistic k = mid + 1 of m exponentials has mean
+    // sum_{i = m-k+1}^{m} 1/i times the mean (-> ln 2 for large m);
+    // dividing by it makes each block an unbiased estimate of the mean.
+    let mut median_over_mean = [0.0; FLOOR_BLOCK_BINS + 1];
+    for (m, c) in median_over_mean.iter_mut().enumerate().skip(1) {
+        *c = (m - m / 2..=m).map(|i| 1.0 / i as f64).sum();
+    }
+    let mut buf = [0u64; FLOOR_BLOCK_BINS];
     // (median of A^2, bins used) per block; NaN when too few bins.
     let mut medians: Vec<(f64, usize)> = Vec::with_capacity(blocks);
     for b in 0..blocks {
         let (lo, hi) = (b * FLOOR_BLOCK_BINS, ((b + 1) * FLOOR_BLOCK_BINS).min(n));
-        buf.clear();
-        buf.extend(
-            (lo..hi)
-                .filter(|&k| exclude.is_none_or(|e| !e[k]))
-                .map(|k| bits(amplitude[k] * amplitude[k])),
-        );
-        if buf.len() < MIN_BLOCK_BINS {
+        let block = &amplitude[lo..hi];
+        // Branch-free compaction of the unexcluded bins.
+        let mut nb = 0;
+        match exclude {
+            None => {
+                for (slot, a) in buf.iter_mut().zip(block) {
+                    *slot = bits(a * a);
+                }
+                nb = block.len();
+            }
+            Some(e) => {
+                for (a, skip) in block.iter().zip(&e[lo..hi]) {
+                    buf[nb] = bits(a * a);
+                    nb += usize::from(!*skip);
+                }
+            }
+        }
+        if nb < MIN_BLOCK_BINS {
             medians.push((f64::NAN, 0));
             continue;
         }
-        let mid = buf.len() / 2;
-        let nb = buf.len();
-        let m = f64::from_bits(*buf.select_nth_unstable(mid).1);
-        // Order statistic k = mid + 1 of n exponentials has mean
-        // sum_{i = n-k+1}^{n} 1/i times the mean (-> ln 2 for large n);
-        // dividing by it makes each block an unbiased estimate of the mean.
-        let c: f64 = (nb - mid..=nb).map(|i| 1.0 / i as f64).sum();
-        medians.push((m / c, nb));
+        let mid = nb / 2;
+        let m = f64::from_bits(*buf[..nb].select_nth_unstable(mid).1);
+        medians.push((m / median_over_mean[nb], nb));
     }
     let reach = (half_window / FLOOR_BLOCK_BINS).max(1);
     let mut power = vec![0.0; n];

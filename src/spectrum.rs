@@ -344,6 +344,9 @@ pub fn interpolate_peak(
     }
 }
 
+/// A window's coefficients and their sum.
+type CachedWindow = (Arc<[f64]>, f64);
+
 /// Builds FFT plans once per length and reuses them, with cached windows
 /// and scratch buffers: plan once, process many.
 ///
@@ -357,7 +360,8 @@ pub fn interpolate_peak(
 /// ```
 pub struct SpectrumPlanner {
     real: RealFftPlanner<f64>,
-    windows: HashMap<(Window, usize), Arc<[f64]>>,
+    /// Window coefficients and their sum, per window and length.
+    windows: HashMap<(Window, usize), CachedWindow>,
     time: Vec<f64>,
     freq: Vec<Complex<f64>>,
     scratch: Vec<Complex<f64>>,
@@ -380,7 +384,7 @@ fn check_input(samples: &[f64], sample_rate_hz: f64) -> Result<(), SpectrumError
     if !(sample_rate_hz.is_finite() && sample_rate_hz > 0.0) {
         return Err(SpectrumError::InvalidSampleRate { sample_rate_hz });
     }
-    if let Some(index) = samples.iter().position(|v| !v.is_finite()) {
+    if let Some(index) = crate::dsp::first_non_finite(samples) {
         return Err(SpectrumError::NonFinite { index });
     }
     Ok(())
@@ -407,9 +411,18 @@ impl SpectrumPlanner {
     }
 
     fn window(&mut self, window: Window, len: usize) -> Arc<[f64]> {
+        self.window_and_sum(window, len).0
+    }
+
+    /// The window's coefficients and their (serial) sum, cached.
+    fn window_and_sum(&mut self, window: Window, len: usize) -> CachedWindow {
         self.windows
             .entry((window, len))
-            .or_insert_with(|| window.coefficients(len).into())
+            .or_insert_with(|| {
+                let w: Arc<[f64]> = window.coefficients(len).into();
+                let sum = w.iter().sum();
+                (w, sum)
+            })
             .clone()
     }
 
@@ -445,9 +458,9 @@ impl SpectrumPlanner {
                 samples: n,
             });
         }
-        let w = self.window(options.window, n);
+        let (w, sum_w) = self.window_and_sum(options.window, n);
         let mean = if options.remove_mean {
-            samples.iter().sum::<f64>() / n as f64
+            crate::dsp::sum_lanes(samples, |v| v) / n as f64
         } else {
             0.0
         };
@@ -456,11 +469,11 @@ impl SpectrumPlanner {
             .extend(samples.iter().zip(w.iter()).map(|(x, w)| (x - mean) * w));
         self.time.resize(fft_len, 0.0);
         self.rfft(fft_len);
-        let sum_w: f64 = w.iter().sum();
         out.clear();
         // sqrt(re^2 + im^2) rather than hypot: 3x faster, no overflow risk at
         // physical amplitudes.
-        out.extend(self.freq.iter().map(|c| 2.0 * c.norm_sqr().sqrt() / sum_w));
+        let scale = 2.0 / sum_w;
+        out.extend(self.freq.iter().map(|c| scale * c.norm_sqr().sqrt()));
         out[0] *= 0.5;
         if fft_len.is_multiple_of(2) {
             let last = out.len() - 1;
@@ -620,7 +633,7 @@ impl SpectrumPlanner {
         self.time.clear();
         self.time.extend_from_slice(samples);
         self.rfft(n);
-        let sum_w: f64 = self.window(Window::Hann, n).iter().sum();
+        let sum_w = self.window_and_sum(Window::Hann, n).1;
         let bins = self.freq.len();
         let x = &self.freq;
         // Mean removed: X[0] = 0; X[-k] = conj(X[k]) and, past the last
@@ -644,7 +657,7 @@ impl SpectrumPlanner {
         if n.is_multiple_of(2) {
             amplitude[bins - 1] *= 0.5;
         }
-        let mean = samples.iter().sum::<f64>() / n as f64;
+        let mean = crate::dsp::sum_lanes(samples, |v| v) / n as f64;
         let mut env = std::mem::take(&mut self.envelope);
         self.envelope_from_freq(samples, mean, &mut env);
         let result = self.amplitude_into(
@@ -674,7 +687,7 @@ impl SpectrumPlanner {
     ) -> Result<Spectrum, SpectrumError> {
         check_input(samples, sample_rate_hz)?;
         let offset = if options.remove_mean {
-            samples.iter().sum::<f64>() / samples.len() as f64
+            crate::dsp::sum_lanes(samples, |v| v) / samples.len() as f64
         } else {
             0.0
         };

@@ -4,7 +4,8 @@
 //! equilibrium, at the recording level (the synthesised 512 Hz x/y/z).
 
 use gearfault::diagnose::population::{
-    simulate_clean, simulate_faulty_on, Hypothesis, OperatingPoint,
+    pulse_starts, simulate_clean, simulate_faulty_class_on, simulate_faulty_on, Hypothesis,
+    OperatingPoint,
 };
 use gearfault::gearbox::Gearbox;
 use gearfault::model::ModelParams;
@@ -80,5 +81,58 @@ fn windowed_fault_matches_full_simulation() {
             largest <= RECORDING_TOLERANCE_M_PER_S2,
             "gear {gear} variant {variant}: largest difference {largest:e} m/s^2"
         );
+    }
+}
+
+/// The records of one fault made together (every distinct window
+/// integrated once for all of them) equal the records made one by one,
+/// to round-off: each record's pulses, edges and windows are its own.
+#[test]
+fn records_made_together_equal_records_made_alone() {
+    let gb = Gearbox::seed_bench();
+    let op = operating_point(&gb);
+    let healthy = simulate_clean(
+        &gb,
+        &op,
+        Hypothesis {
+            gear: None,
+            degree: 0.0,
+        },
+        0,
+        true,
+    )
+    .unwrap();
+    for (gear, degree) in [(1, 0.4), (3, 0.2), (2, 0.3)] {
+        let hyp = Hypothesis {
+            gear: Some(gear),
+            degree,
+        };
+        let variants = pulse_starts(&op.params, Some(gear), 6);
+        assert!(variants.len() >= 3, "{variants:?}");
+        let together = simulate_faulty_class_on(&healthy, &gb, &op, hyp, &variants)
+            .unwrap()
+            .unwrap();
+        assert_eq!(together.len(), variants.len());
+        for (sim, &v) in together.iter().zip(&variants) {
+            let alone = simulate_faulty_on(&healthy, &gb, &op, hyp, v)
+                .unwrap()
+                .unwrap();
+            assert_eq!(sim.pulse_times_s, alone.pulse_times_s);
+            for c in 0..3 {
+                let (a, b) = (
+                    &sim.recording.channels[c].samples,
+                    &alone.recording.channels[c].samples,
+                );
+                let worst = a
+                    .iter()
+                    .zip(b)
+                    .map(|(x, y)| (x - y).abs())
+                    .fold(0.0, f64::max);
+                assert!(
+                    worst <= 1e-9,
+                    "gear {gear} variant {v} axis {c}: {worst:e} m/s^2"
+                );
+            }
+        }
     }
 }

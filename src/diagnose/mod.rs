@@ -239,8 +239,8 @@ fn combined_rms<S: AsRef<[f64]>>(channels: &[S]) -> f64 {
         .map(|x| {
             let x = x.as_ref();
             let n = x.len() as f64;
-            let mean = x.iter().sum::<f64>() / n;
-            x.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n
+            let mean = crate::dsp::sum_lanes(x, |v| v) / n;
+            crate::dsp::sum_lanes(x, |v| (v - mean) * (v - mean)) / n
         })
         .sum::<f64>()
         .sqrt()

@@ -5,7 +5,7 @@
 //! and reduced to a feature vector. Cached in [`ModelCache`].
 
 use super::regime::{steady_forces, SteadyState};
-use super::windowed::{windowed_fault, HealthyBase, HealthyOrbit};
+use super::windowed::{windowed_faults, HealthyBase, HealthyOrbit};
 use super::{diagnose_with, DiagnoseOptions, Diagnosis};
 use crate::denoise::{denoise_recording, DenoiseConfig};
 use crate::gearbox::Gearbox;
@@ -116,12 +116,28 @@ type Slot<T> = Arc<OnceLock<Result<Arc<T>, String>>>;
 /// One noisy seed's named features, diagnosis and (seed 0) recording.
 type SeedRun = (Vec<(String, f64)>, Diagnosis, Option<Recording>);
 
+/// A class's first noise-free simulation and its seeds' runs.
+type ClassRuns = (Arc<CleanSimulation>, Vec<SeedRun>);
+
+thread_local! {
+    /// One spectrum planner per thread: the population's diagnoses run as
+    /// nested parallel jobs, and a planner per job would replan every FFT.
+    static PLANNER: std::cell::RefCell<SpectrumPlanner> = std::cell::RefCell::new(SpectrumPlanner::new());
+}
+
+/// Runs `f` with this thread's spectrum planner.
+fn with_planner<T>(f: impl FnOnce(&mut SpectrumPlanner) -> T) -> T {
+    PLANNER.with(|p| f(&mut p.borrow_mut()))
+}
+
 /// Simulations shared by every recording at one operating point (batch runs
 /// compute them once). `Send + Sync`: one `OnceLock` per key, so threads
 /// asking for the same key wait for one computation.
 #[derive(Debug, Default)]
 pub struct CacheInner {
     sims: Mutex<HashMap<String, Slot<CleanSimulation>>>,
+    /// A faulty class's simulations, one per pulse start, made together.
+    class_sims: Mutex<HashMap<String, Slot<Vec<Arc<CleanSimulation>>>>>,
     populations: Mutex<HashMap<String, Slot<Population>>>,
     orbits: Mutex<HashMap<String, Slot<super::regime::OrbitCheck>>>,
 }
@@ -138,6 +154,16 @@ impl CacheInner {
         f: impl FnOnce() -> Result<CleanSimulation, String>,
     ) -> Result<Arc<CleanSimulation>, String> {
         slot(&self.sims, key)
+            .get_or_init(|| f().map(Arc::new))
+            .clone()
+    }
+
+    pub(crate) fn get_class_sims(
+        &self,
+        key: &str,
+        f: impl FnOnce() -> Result<Vec<Arc<CleanSimulation>>, String>,
+    ) -> Result<Arc<Vec<Arc<CleanSimulation>>>, String> {
+        slot(&self.class_sims, key)
             .get_or_init(|| f().map(Arc::new))
             .clone()
     }
@@ -164,7 +190,18 @@ impl CacheInner {
 
     /// Number of cached noise-free simulations.
     pub fn simulations(&self) -> usize {
-        self.sims.lock().map(|m| m.len()).unwrap_or(0)
+        let single = self.sims.lock().map(|m| m.len()).unwrap_or(0);
+        let in_classes: usize = self
+            .class_sims
+            .lock()
+            .map(|m| {
+                m.values()
+                    .filter_map(|s| s.get())
+                    .map(|r| r.as_ref().map_or(1, |v| v.len()))
+                    .sum()
+            })
+            .unwrap_or(0);
+        single + in_classes
     }
 }
 
@@ -491,51 +528,84 @@ pub fn simulate_faulty_on(
     hyp: Hypothesis,
     variant: usize,
 ) -> Result<Option<CleanSimulation>, String> {
+    Ok(simulate_faulty_class_on(healthy, gearbox, op, hyp, &[variant])?.and_then(|mut v| v.pop()))
+}
+
+/// [`simulate_faulty_on`] for the records of `hyp` that differ in where
+/// the broken tooth meshes (`variants`, pulse starts in mesh periods):
+/// every distinct window is integrated once for all of them
+/// ([`crate::diagnose::windowed::windowed_faults`]).
+///
+/// # Errors
+/// As [`simulate_faulty_on`].
+pub fn simulate_faulty_class_on(
+    healthy: &CleanSimulation,
+    gearbox: &Gearbox,
+    op: &OperatingPoint,
+    hyp: Hypothesis,
+    variants: &[usize],
+) -> Result<Option<Vec<CleanSimulation>>, String> {
     let Some(base) = &healthy.healthy_base else {
         return Ok(None);
     };
     if hyp.gear.is_none() {
-        return Ok(Some(healthy.clone()));
+        return Ok(Some(vec![healthy.clone(); variants.len()]));
     }
-    let plan = plan(gearbox, op, hyp, variant)?;
+    let plans: Vec<SimulationPlan> = variants
+        .iter()
+        .map(|&v| plan(gearbox, op, hyp, v))
+        .collect::<Result<_, _>>()?;
     let healthy_model = GearModel::new(op.params.clone(), Speed::InputRpm(op.speed_rpm), None)
         .map_err(|e| e.to_string())?;
-    if base.stage_forces_n[0].len() != plan.n_in {
+    let Some(first) = plans.first() else {
+        return Ok(Some(Vec::new()));
+    };
+    if base.stage_forces_n[0].len() != first.n_in {
         return Ok(None);
     }
     let orbit = HealthyOrbit {
         model: &healthy_model,
         start_s: healthy.steady.transient_s,
         period_s: healthy.steady.forcing_period_s,
-        step_s: 1.0 / plan.force_rate_hz,
+        step_s: 1.0 / first.force_rate_hz,
         base,
     };
-    let Some(w) = windowed_fault(&plan.model, &orbit).map_err(|e| e.to_string())? else {
+    let models: Vec<&GearModel> = plans.iter().map(|p| &p.model).collect();
+    let Some(windows) = windowed_faults(&models, &orbit).map_err(|e| e.to_string())? else {
         return Ok(None);
     };
-    let increments = plan
-        .synth
-        .increment_axes(plan.n_in, &w.increments)
-        .map_err(|e| e.to_string())?;
-    let mut rec = (*healthy.recording).clone();
-    rec.channels.truncate(plan.n_axes);
-    for (c, inc) in rec.channels.iter_mut().zip(&increments) {
-        c.samples.iter_mut().zip(inc).for_each(|(v, d)| *v += d);
-    }
-    rec.source = format!("simulated: {}", description(hyp, op).description);
-    let forcing_period_s = plan.model.forcing_period_s();
-    let steady = SteadyState {
-        periodic: true,
-        forcing_period_s,
-        transient_s: healthy.steady.transient_s,
-        return_distance: healthy.steady.return_distance,
-        // The windows differ from strobe to strobe over the forcing period.
-        strobe_points: Some((forcing_period_s / plan.model.mesh_period_s(1)).round() as usize),
-        steps: w.steps,
-        start_state: healthy.steady.start_state,
-        fault_window_s: Some(w.window_s),
-    };
-    Ok(Some(plan.finish(op, hyp, rec, steady, None)))
+    plans
+        .iter()
+        .zip(windows)
+        .map(|(plan, w)| {
+            let increments = plan
+                .synth
+                .increment_axes(plan.n_in, &w.increments)
+                .map_err(|e| e.to_string())?;
+            let mut rec = (*healthy.recording).clone();
+            rec.channels.truncate(plan.n_axes);
+            for (c, inc) in rec.channels.iter_mut().zip(&increments) {
+                c.samples.iter_mut().zip(inc).for_each(|(v, d)| *v += d);
+            }
+            rec.source = format!("simulated: {}", description(hyp, op).description);
+            let forcing_period_s = plan.model.forcing_period_s();
+            let steady = SteadyState {
+                periodic: true,
+                forcing_period_s,
+                transient_s: healthy.steady.transient_s,
+                return_distance: healthy.steady.return_distance,
+                // The windows differ from strobe to strobe over the forcing period.
+                strobe_points: Some(
+                    (forcing_period_s / plan.model.mesh_period_s(1)).round() as usize
+                ),
+                steps: w.steps,
+                start_state: healthy.steady.start_state,
+                fault_window_s: Some(w.window_s),
+            };
+            Ok(plan.finish(op, hyp, rec, steady, None))
+        })
+        .collect::<Result<Vec<_>, String>>()
+        .map(Some)
 }
 
 /// `clean` plus white Gaussian noise of `noise_rms[c]` on channel `c`, from `seed`.
@@ -709,81 +779,88 @@ pub fn population(
             .iter()
             .map(|h| pulse_starts(&op.params, h.gear, seeds))
             .collect();
-        let sim_jobs: Vec<(usize, usize)> = (0..hyps.len())
-            .flat_map(|c| starts[c].iter().map(move |&v| (c, v)))
-            .collect();
         // The healthy run first: a periodic one carries every fault's
-        // steady state (windows on its orbit, [`simulate_faulty_on`]).
-        let key_of = |h: Hypothesis, v: usize| {
-            format!("{}|{:?}|variant {v}|periodic {allow_periodic}", op.key, h)
-        };
+        // steady state (windows on its orbit, [`simulate_faulty_class_on`]).
         let healthy_hyp = Hypothesis {
             gear: None,
             degree: 0.0,
         };
-        let healthy = cache.get_sim(&key_of(healthy_hyp, 0), || {
-            simulate_clean(gearbox, op, healthy_hyp, 0, allow_periodic)
-        })?;
-        let sims: Vec<Arc<CleanSimulation>> = sim_jobs
-            .par_iter()
-            .map(|&(c, v)| {
-                let h = hyps[c];
-                cache.get_sim(&key_of(h, v), || {
-                    if allow_periodic {
-                        if let Some(s) = simulate_faulty_on(&healthy, gearbox, op, h, v)? {
-                            return Ok(s);
-                        }
-                    }
-                    simulate_clean(gearbox, op, h, v, allow_periodic)
-                })
-            })
-            .collect::<Result<_, _>>()?;
-        let sim_of = |c: usize, s: usize| -> &Arc<CleanSimulation> {
-            let v = starts[c][s % starts[c].len()];
-            let i = sim_jobs.iter().position(|&j| j == (c, v)).unwrap_or(0);
-            &sims[i]
-        };
-        let cleans: Vec<Arc<CleanSimulation>> =
-            (0..hyps.len()).map(|c| sim_of(c, 0).clone()).collect();
+        let healthy = cache.get_sim(
+            &format!(
+                "{}|{healthy_hyp:?}|variant 0|periodic {allow_periodic}",
+                op.key
+            ),
+            || simulate_clean(gearbox, op, healthy_hyp, 0, allow_periodic),
+        )?;
         let opts = DiagnoseOptions {
             input_speed_rpm: Some(op.speed_rpm),
             ..diagnose_options.clone()
         };
-        // Per class, the noise that brings the simulation's floor estimate
-        // to the recording's ([`matched_noise_rms`]).
-        let class_noise: Vec<Vec<f64>> = cleans
-            .par_iter()
-            .map_init(SpectrumPlanner::new, |planner, clean| {
-                matched_noise_rms(&clean.recording, &noise, planner)
+        // Per class, in parallel: its simulations, the noise that brings
+        // their floor estimate to the recording's ([`matched_noise_rms`]),
+        // then its seeds' diagnoses, also in parallel. No barrier between
+        // classes: a class's diagnoses start as soon as its simulations end.
+        let per_class: Vec<Result<ClassRuns, String>> = (0..hyps.len())
+            .into_par_iter()
+            .map(|c| {
+                let h = hyps[c];
+                let sims: Arc<Vec<Arc<CleanSimulation>>> = if h.gear.is_none() {
+                    Arc::new(vec![healthy.clone()])
+                } else {
+                    let class_key = format!(
+                        "{}|{h:?}|variants {:?}|periodic {allow_periodic}",
+                        op.key, starts[c]
+                    );
+                    cache.get_class_sims(&class_key, || {
+                        if allow_periodic {
+                            if let Some(v) =
+                                simulate_faulty_class_on(&healthy, gearbox, op, h, &starts[c])?
+                            {
+                                return Ok(v.into_iter().map(Arc::new).collect());
+                            }
+                        }
+                        starts[c]
+                            .par_iter()
+                            .map(|&v| {
+                                simulate_clean(gearbox, op, h, v, allow_periodic).map(Arc::new)
+                            })
+                            .collect()
+                    })?
+                };
+                let class_noise =
+                    with_planner(|planner| matched_noise_rms(&sims[0].recording, &noise, planner));
+                let runs: Vec<SeedRun> = (0..seeds)
+                    .into_par_iter()
+                    .map(|s| {
+                        let seed = POPULATION_SEED
+                            .wrapping_add(1_000_003 * c as u64)
+                            .wrapping_add(s as u64);
+                        let mut rec =
+                            add_noise(&sims[s % sims.len()].recording, &class_noise, seed);
+                        if let Some(config) = denoise {
+                            rec = denoise_recording(&rec, config)
+                                .map_err(|e| format!("{}: {e}", h.label()))?;
+                        }
+                        let d = with_planner(|planner| {
+                            diagnose_with(&rec, gearbox, &opts, None, planner)
+                        })
+                        .map_err(|e| format!("{}: {e}", h.label()))?;
+                        Ok((features(&d), d, (s == 0).then_some(rec)))
+                    })
+                    .collect::<Result<_, String>>()?;
+                Ok((sims[0].clone(), runs))
             })
             .collect();
-        let jobs: Vec<(usize, usize)> = (0..cleans.len())
-            .flat_map(|c| (0..seeds).map(move |s| (c, s)))
-            .collect();
-        let results: Vec<Result<SeedRun, String>> = jobs
-            .par_iter()
-            .map_init(SpectrumPlanner::new, |planner, &(c, s)| {
-                let seed = POPULATION_SEED
-                    .wrapping_add(1_000_003 * c as u64)
-                    .wrapping_add(s as u64);
-                let mut rec = add_noise(&sim_of(c, s).recording, &class_noise[c], seed);
-                if let Some(config) = denoise {
-                    rec = denoise_recording(&rec, config)
-                        .map_err(|e| format!("{}: {e}", cleans[c].hypothesis.label()))?;
-                }
-                let d = diagnose_with(&rec, gearbox, &opts, None, planner)
-                    .map_err(|e| format!("{}: {e}", cleans[c].hypothesis.label()))?;
-                Ok((features(&d), d, (s == 0).then_some(rec)))
-            })
-            .collect();
-        let results: Vec<_> = results.into_iter().collect::<Result<_, _>>()?;
+        let per_class: Vec<ClassRuns> = per_class.into_iter().collect::<Result<_, _>>()?;
+        let results: Vec<&SeedRun> = per_class.iter().flat_map(|c| &c.1).collect();
+        let cleans: Vec<Arc<CleanSimulation>> = per_class.iter().map(|c| c.0.clone()).collect();
         let names: Vec<String> = results
             .first()
             .map(|r| r.0.iter().map(|(k, _)| k.clone()).collect())
             .unwrap_or_default();
         let mut classes: Vec<ClassPopulation> = Vec::with_capacity(cleans.len());
         for (c, clean) in cleans.iter().enumerate() {
-            let mine = &results[c * seeds..(c + 1) * seeds];
+            let mine = &per_class[c].1;
             let example = mine[0].2.clone().ok_or("missing example")?;
             classes.push(ClassPopulation {
                 clean: clean.clone(),

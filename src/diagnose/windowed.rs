@@ -116,8 +116,11 @@ pub struct WindowedFault {
     pub steps: u64,
 }
 
-/// One pulse of a class: its time and the stretch of samples it perturbs.
+/// One pulse of a class: its record, time and the stretch of samples it
+/// perturbs.
 struct PulseStretch {
+    /// Index of the record (the faulty model) the pulse belongs to.
+    record: usize,
     t_k: f64,
     /// First sample at or after the pulse (0 for a pulse before the record).
     first: usize,
@@ -129,6 +132,9 @@ struct PulseStretch {
     start: usize,
     values: [Vec<f64>; 2],
     deflections_m: Vec<f64>,
+    /// `(sin, cos)` of the mesh angles at the next sample to evaluate,
+    /// advanced by rotation (set at the first).
+    angles: Option<[(f64, f64); 2]>,
 }
 
 /// Builds the steady state of `faulty` over the record of `healthy` from
@@ -136,13 +142,9 @@ struct PulseStretch {
 /// not return to the healthy orbit before the next pulse (then the
 /// superposition does not hold and the full simulation is needed).
 ///
-/// Each distinct window is integrated once, from the healthy state at the
-/// pulse, while the dense output is evaluated at every sample it covers in
-/// the record (the pulses of a class merged by offset) and compared with
-/// the healthy grid state every mesh period.
-///
 /// `faulty` must be the healthy model with a fault: same parameters and
-/// speed (checked through the mesh periods).
+/// speed (checked through the mesh periods). [`windowed_faults`] does
+/// several records of one fault at once.
 ///
 /// # Errors
 /// [`ModelError`] for a failed integration.
@@ -150,59 +152,109 @@ pub fn windowed_fault(
     faulty: &GearModel,
     healthy: &HealthyOrbit,
 ) -> Result<Option<WindowedFault>, ModelError> {
-    let (Some(pulse), Some(stage), Some(fault)) =
-        (faulty.fault_pulse(), faulty.fault_stage(), faulty.fault())
-    else {
+    Ok(windowed_faults(&[faulty], healthy)?.and_then(|mut v| v.pop()))
+}
+
+/// [`windowed_fault`] for several records of one fault that differ only in
+/// where the broken tooth meshes (the models' pulse starts): each distinct
+/// window is integrated once for all of them, from the healthy state at
+/// the pulse, while the dense output is evaluated at every sample it covers
+/// in every record (the pulses of a class merged by offset) and compared
+/// with the healthy grid state every mesh period. The records' steps are
+/// the shared total.
+///
+/// `Ok(None)` as [`windowed_fault`], also when the models differ in more
+/// than the pulse start.
+///
+/// # Errors
+/// [`ModelError`] for a failed integration.
+pub fn windowed_faults(
+    faulty: &[&GearModel],
+    healthy: &HealthyOrbit,
+) -> Result<Option<Vec<WindowedFault>>, ModelError> {
+    let Some(reference) = faulty.first() else {
+        return Ok(Some(Vec::new()));
+    };
+    let (Some(pulse), Some(stage), Some(fault)) = (
+        reference.fault_pulse(),
+        reference.fault_stage(),
+        reference.fault(),
+    ) else {
         return Ok(None);
     };
-    let same_speed = (0..2).all(|s| {
-        let (a, b) = (faulty.mesh_period_s(s), healthy.model.mesh_period_s(s));
-        (a - b).abs() <= 1e-12 * b
+    let same_fault = faulty.iter().all(|m| {
+        m.fault()
+            .is_some_and(|f| f.gear == fault.gear && f.degree == fault.degree)
+            && m.fault_stage() == Some(stage)
+            && m.fault_pulse().is_some_and(|p| {
+                (p.period - pulse.period).abs() <= 1e-12 * pulse.period
+                    && (p.width - pulse.width).abs() <= 1e-12 * pulse.width
+            })
+    });
+    let same_speed = faulty.iter().all(|m| {
+        (0..2).all(|s| {
+            let (a, b) = (m.mesh_period_s(s), healthy.model.mesh_period_s(s));
+            (a - b).abs() <= 1e-12 * b
+        })
     });
     let forces = &healthy.base.stage_forces_n;
     let n = forces[0].len();
-    if !same_speed || n == 0 || forces[1].len() != n || healthy.base.grid_states.len() < 2 {
+    if !same_fault
+        || !same_speed
+        || n == 0
+        || forces[1].len() != n
+        || healthy.base.grid_states.len() < 2
+    {
         return Ok(None);
     }
+    let pulses: Vec<_> = faulty.iter().filter_map(|m| m.fault_pulse()).collect();
     let (t0, dt, p_h) = (healthy.start_s, healthy.step_s, healthy.period_s);
     let t_end = t0 + n as f64 * dt;
-    let chunk_s = faulty.mesh_period_s(stage);
+    let chunk_s = reference.mesh_period_s(stage);
+    let rotation = reference.mesh_angle_sin_cos(dt);
 
     // Pulses whose window can reach the record (a window ends before the
     // next pulse), grouped by their phase on the healthy orbit.
-    let k_first = ((t0 - 2.0 * pulse.period - pulse.start) / pulse.period).floor() as i64;
-    let mut classes: Vec<(f64, Vec<f64>)> = Vec::new();
-    for k in k_first.. {
-        let t_k = pulse.start + k as f64 * pulse.period;
-        if t_k >= t_end {
-            break;
-        }
-        if t_k + pulse.period <= t0 {
-            continue;
-        }
-        let phase = (t_k - t0).rem_euclid(p_h);
-        let same = |c: &(f64, Vec<f64>)| {
-            let d = (c.0 - phase).abs();
-            d.min(p_h - d) <= PHASE_MATCH_REL * p_h
-        };
-        match classes.iter_mut().find(|c| same(c)) {
-            Some(c) => c.1.push(t_k),
-            None => classes.push((phase, vec![t_k])),
+    let mut classes: Vec<(f64, Vec<(usize, f64)>)> = Vec::new();
+    for (record, p) in pulses.iter().enumerate() {
+        let k_first = ((t0 - 2.0 * p.period - p.start) / p.period).floor() as i64;
+        for k in k_first.. {
+            let t_k = p.start + k as f64 * p.period;
+            if t_k >= t_end {
+                break;
+            }
+            if t_k + p.period <= t0 {
+                continue;
+            }
+            let phase = (t_k - t0).rem_euclid(p_h);
+            let same = |c: &(f64, Vec<(usize, f64)>)| {
+                let d = (c.0 - phase).abs();
+                d.min(p_h - d) <= PHASE_MATCH_REL * p_h
+            };
+            match classes.iter_mut().find(|c| same(c)) {
+                Some(c) => c.1.push((record, t_k)),
+                None => classes.push((phase, vec![(record, t_k)])),
+            }
         }
     }
 
-    let backlash_m = faulty.params().stages[stage].half_backlash_m;
-    let drop_n_per_m = fault.degree * faulty.params().stages[stage].mean_stiffness_n_per_m;
+    let backlash_m = reference.params().stages[stage].half_backlash_m;
+    let drop_n_per_m = fault.degree * reference.params().stages[stage].mean_stiffness_n_per_m;
     let mut steps = 0;
     let mut window_s: f64 = 0.0;
-    let mut increments = Vec::new();
+    let mut increments: Vec<Vec<ForceIncrement>> = vec![Vec::new(); faulty.len()];
+    let mut phase_classes = vec![0; faulty.len()];
     let mut y = [0.0; 4];
     for (_, times) in &classes {
-        let t_r = times[0];
+        // The class's window is integrated with the model of its first pulse.
+        let (r_ref, t_r) = times[0];
+        let model = faulty[r_ref];
         let y_r = healthy.state_on_grid(t_r);
+        let mut in_class = vec![false; faulty.len()];
         let mut stretches: Vec<PulseStretch> = times
             .iter()
-            .map(|&t_k| {
+            .map(|&(record, t_k)| {
+                in_class[record] = true;
                 let mut virtual_first = ((t_k - t0) / dt).ceil() as i64;
                 // Round-off: the first sample with t_i >= t_k.
                 if t0 + (virtual_first - 1) as f64 * dt >= t_k {
@@ -212,15 +264,20 @@ pub fn windowed_fault(
                 let start = first.saturating_sub(1);
                 let lead = first - start;
                 PulseStretch {
+                    record,
                     t_k,
                     first,
                     virtual_first,
                     start,
                     values: [vec![0.0; lead], vec![0.0; lead]],
                     deflections_m: vec![f64::NAN; lead],
+                    angles: None,
                 }
             })
             .collect();
+        for (count, member) in phase_classes.iter_mut().zip(&in_class) {
+            *count += usize::from(*member);
+        }
         let mut order: Vec<usize> = (0..stretches.len()).collect();
         order.sort_by(|&a, &b| {
             let off = |p: &PulseStretch| t0 + p.virtual_first as f64 * dt - p.t_k;
@@ -230,7 +287,7 @@ pub fn windowed_fault(
         // Integrate the window, evaluating samples in increasing offset
         // (a merge over the class's pulses) and checking the return to the
         // healthy orbit every mesh period after the pulse.
-        let mut f = stepper(faulty, t_r, y_r)?;
+        let mut f = stepper(model, t_r, y_r)?;
         let limit = t_r + pulse.period;
         let mut check = t_r + pulse.width + chunk_s;
         let mut below = 0;
@@ -272,7 +329,11 @@ pub fn windowed_fault(
                         return Ok(None);
                     }
                     let i = i as usize;
-                    let fm = faulty.mesh_forces_n(t_eval, &y);
+                    let angles = *p
+                        .angles
+                        .get_or_insert_with(|| model.mesh_angle_sin_cos(t_eval));
+                    let fm = model.mesh_forces_from_angles_n(t_eval, &angles, &y);
+                    p.angles = Some(rotate(&angles, &rotation));
                     p.values[0].push(fm[0] - forces[0][i]);
                     p.values[1].push(fm[1] - forces[1][i]);
                     p.deflections_m.push(dead_zone(y[2 * stage], backlash_m));
@@ -282,7 +343,7 @@ pub fn windowed_fault(
             }
             while check <= t_b && window.is_none() {
                 if f.dense_into(check, &mut y) {
-                    if scaled_distance(faulty, &y, &healthy.state_on_grid(check))
+                    if scaled_distance(model, &y, &healthy.state_on_grid(check))
                         <= PERIODICITY_TOLERANCE
                     {
                         below += 1;
@@ -308,6 +369,7 @@ pub fn windowed_fault(
                 continue;
             }
             let PulseStretch {
+                record,
                 t_k,
                 first,
                 start,
@@ -339,25 +401,42 @@ pub fn windowed_fault(
                 let t_i = t0 + sample * dt;
                 let offset = t_i - t_k;
                 // Evaluated at t_r + offset; before the pulse: not at all.
-                let counted_on = sample as usize >= first && pulse.is_on(t_r + offset);
+                let counted_on = sample as usize >= first && pulses[r_ref].is_on(t_r + offset);
                 values[stage][j] += pulse_average_correction_n(
                     drop_n_per_m,
                     deflection_m,
                     counted_on,
-                    pulse_on_fraction(&pulse, t_i, dt),
+                    pulse_on_fraction(&pulses[record], t_i, dt),
                 );
             }
-            increments.push(ForceIncrement {
+            increments[record].push(ForceIncrement {
                 start_sample: start,
                 stage_forces_n: values.to_vec(),
             });
         }
     }
-    increments.sort_by_key(|inc| inc.start_sample);
-    Ok(Some(WindowedFault {
-        increments,
-        window_s,
-        phase_classes: classes.len(),
-        steps,
-    }))
+    Ok(Some(
+        increments
+            .into_iter()
+            .zip(phase_classes)
+            .map(|(mut increments, phase_classes)| {
+                increments.sort_by_key(|inc| inc.start_sample);
+                WindowedFault {
+                    increments,
+                    window_s,
+                    phase_classes,
+                    steps,
+                }
+            })
+            .collect(),
+    ))
+}
+
+/// `(sin, cos)` of each angle advanced by the rotation's angle.
+#[inline]
+fn rotate(angles: &[(f64, f64); 2], rotation: &[(f64, f64); 2]) -> [(f64, f64); 2] {
+    [0, 1].map(|s| {
+        let ((sn, cs), (sr, cr)) = (angles[s], rotation[s]);
+        (sn * cr + cs * sr, cs * cr - sn * sr)
+    })
 }

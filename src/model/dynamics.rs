@@ -506,26 +506,61 @@ impl GearModel {
         let mut k = [0.0; 2];
         let mut e = [0.0; 2];
         for s in 0..2 {
-            let p = &self.params.stages[s];
             let (sn, cs) = (self.mesh_rad_per_s[s] * t).sin_cos();
-            let [ks, kc] = self.stiffness_phase_sc[s];
-            // sin(phase) with phase = wm t + phik; also cos(phase - pi/2).
-            let first = sn * kc + cs * ks;
-            let w = if self.rect_weights[s].is_empty() {
-                first
-            } else {
-                cosine_series_from_cos(&self.rect_weights[s], first)
-            };
-            k[s] = p.mean_stiffness_n_per_m * (1.0 + p.stiffness_variation * w);
+            k[s] = self.stage_stiffness_n_per_m(s, sn, cs);
             let [es, ec] = self.error_phase_sc[s];
             e[s] = -self.error_accel_m_per_s2[s] * (sn * ec + cs * es);
         }
+        self.apply_fault_pulse(t, &mut k);
+        (k, e)
+    }
+
+    /// Healthy stiffness of stage `s`, N/m, from `(sin, cos)(wm t)`.
+    #[inline]
+    fn stage_stiffness_n_per_m(&self, s: usize, sn: f64, cs: f64) -> f64 {
+        let p = &self.params.stages[s];
+        let [ks, kc] = self.stiffness_phase_sc[s];
+        // sin(phase) with phase = wm t + phik; also cos(phase - pi/2).
+        let first = sn * kc + cs * ks;
+        let w = if self.rect_weights[s].is_empty() {
+            first
+        } else {
+            cosine_series_from_cos(&self.rect_weights[s], first)
+        };
+        p.mean_stiffness_n_per_m * (1.0 + p.stiffness_variation * w)
+    }
+
+    #[inline]
+    fn apply_fault_pulse(&self, t: f64, k: &mut [f64; 2]) {
         if let Some(f) = &self.active_fault {
             if f.pulse.is_on(t) {
                 k[f.stage] -= f.stiffness_drop_n_per_m;
             }
         }
-        (k, e)
+    }
+
+    /// `(sin, cos)` of each stage's mesh angle `wm t` (rad), the only
+    /// transcendental part of the stiffness.
+    #[inline]
+    pub fn mesh_angle_sin_cos(&self, t: f64) -> [(f64, f64); 2] {
+        [0, 1].map(|s| (self.mesh_rad_per_s[s] * t).sin_cos())
+    }
+
+    /// Dynamic mesh forces at `t`, N, as [`GearModel::mesh_forces_n`]
+    /// computes them, with the mesh angles' `(sin, cos)` given: a caller
+    /// evaluating many evenly spaced times advances them by rotation
+    /// through `mesh_angle_sin_cos(dt)` instead of one `sin_cos` per
+    /// stage and time (round-off grows by ~1e-16 per step).
+    #[inline]
+    pub fn mesh_forces_from_angles_n(
+        &self,
+        t: f64,
+        angles: &[(f64, f64); 2],
+        y: &[f64; 4],
+    ) -> [f64; 2] {
+        let mut k = [0, 1].map(|s| self.stage_stiffness_n_per_m(s, angles[s].0, angles[s].1));
+        self.apply_fault_pulse(t, &mut k);
+        self.forces_with_stiffness(&k, y)
     }
 
     /// Dynamic mesh forces [F12, F34] = k(t) f(x, b) + c dx/dt, N.
