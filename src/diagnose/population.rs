@@ -125,7 +125,9 @@ thread_local! {
     static PLANNER: std::cell::RefCell<SpectrumPlanner> = std::cell::RefCell::new(SpectrumPlanner::new());
 }
 
-/// Runs `f` with this thread's spectrum planner.
+/// Runs `f` with this thread's spectrum planner. `f` must not wait on
+/// rayon jobs: a job stolen onto this thread meanwhile could borrow the
+/// planner again (none of the spectrum and diagnosis code does).
 fn with_planner<T>(f: impl FnOnce(&mut SpectrumPlanner) -> T) -> T {
     PLANNER.with(|p| f(&mut p.borrow_mut()))
 }
