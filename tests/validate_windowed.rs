@@ -4,8 +4,8 @@
 //! equilibrium, at the recording level (the synthesised 512 Hz x/y/z).
 
 use gearfault::diagnose::population::{
-    pulse_starts, simulate_clean, simulate_faulty_class_on, simulate_faulty_on, Hypothesis,
-    OperatingPoint,
+    pulse_starts, simulate_clean, simulate_faulty_class_on, simulate_faulty_on, CleanSimulation,
+    Hypothesis, OperatingPoint,
 };
 use gearfault::gearbox::Gearbox;
 use gearfault::model::ModelParams;
@@ -29,21 +29,20 @@ fn operating_point(gb: &Gearbox) -> OperatingPoint {
     }
 }
 
+/// The healthy run with the periodic shortcut: the orbit the windows sit on.
+fn healthy_periodic(gb: &Gearbox, op: &OperatingPoint) -> CleanSimulation {
+    let healthy = Hypothesis {
+        gear: None,
+        degree: 0.0,
+    };
+    simulate_clean(gb, op, healthy, 0, true).unwrap()
+}
+
 #[test]
 fn windowed_fault_matches_full_simulation() {
     let gb = Gearbox::seed_bench();
     let op = operating_point(&gb);
-    let healthy = simulate_clean(
-        &gb,
-        &op,
-        Hypothesis {
-            gear: None,
-            degree: 0.0,
-        },
-        0,
-        true,
-    )
-    .unwrap();
+    let healthy = healthy_periodic(&gb, &op);
     assert!(healthy.steady.periodic && healthy.healthy_base.is_some());
     // Gear 1: four pulse phases per record; gear 3 variant 0: a pulse edge
     // falls exactly on a force sample; gears 2 and 4 on other variants.
@@ -91,17 +90,7 @@ fn windowed_fault_matches_full_simulation() {
 fn records_made_together_equal_records_made_alone() {
     let gb = Gearbox::seed_bench();
     let op = operating_point(&gb);
-    let healthy = simulate_clean(
-        &gb,
-        &op,
-        Hypothesis {
-            gear: None,
-            degree: 0.0,
-        },
-        0,
-        true,
-    )
-    .unwrap();
+    let healthy = healthy_periodic(&gb, &op);
     for (gear, degree) in [(1, 0.4), (3, 0.2), (2, 0.3)] {
         let hyp = Hypothesis {
             gear: Some(gear),
