@@ -5,6 +5,7 @@
 //! and reduced to a feature vector. Cached in [`ModelCache`].
 
 use super::regime::{steady_forces, SteadyState};
+use super::verdict::MIN_COUNTED_ORDER;
 use super::windowed::{windowed_faults, HealthyBase, HealthyOrbit};
 use super::{diagnose_with, DiagnoseOptions, Diagnosis};
 use crate::denoise::{denoise_recording, DenoiseConfig};
@@ -47,8 +48,10 @@ pub const POPULATION_SEED: u64 = 0x6EA2_F417;
 /// Floor added to the sideband energy ratio before the logarithm
 /// (dimensionless): -40 dB, below any SER the pipeline resolves.
 const SER_FLOOR: f64 = 1e-4;
-/// Smallest p-value kept before -log10 (f64 underflow guard).
-const P_FLOOR: f64 = 1e-300;
+/// Floor on a group's mean normalised sideband power before the logarithm
+/// (dimensionless, -20 dB): noise alone gives about 1 (0 dB) per line, so
+/// the floor only guards a group whose lines were all missing (power 0).
+const MEAN_POWER_FLOOR: f64 = 1e-2;
 
 /// One simulated hypothesis: healthy (`gear: None`) or a broken tooth.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -638,26 +641,46 @@ pub fn add_noise(clean: &Recording, noise_rms: &[f64], seed: u64) -> Recording {
     }
 }
 
-/// The feature vector of a diagnosis, named: per (stage, shaft) group the
-/// significant sideband count, `-log10` of its corrected p-value and
-/// `log10` of the mean sideband energy ratio of its families; per stage the
-/// mesh fundamental's SNR (dB / 10); per shaft the significant envelope lines.
+/// The feature vector of a diagnosis, named: per (stage, shaft) group
+/// `log10` of the mean normalised power of its counted sidebands and
+/// `log10` of the mean sideband energy ratio of its families; per shaft
+/// meshing in two stages the contrast of their mean normalised powers; per
+/// stage the mesh fundamental's SNR (dB / 10); per shaft the significant
+/// envelope lines.
+///
+/// The normalised power (a line's power over the local noise power, about
+/// 1 under noise) grows with the fault without bound, where the count of
+/// significant sidebands stops at the number tested and its binomial
+/// p-value is a function of that count (the two used to enter as separate
+/// features and counted the same evidence twice). Gears 2 and 3 of the seed
+/// bench share the intermediate shaft: their faults put sidebands at that
+/// shaft's rate around both stages' mesh harmonics, and what tells them
+/// apart is which stage's stiffness the pulse modulates, so the stage-2 over
+/// stage-1 power at that spacing is a feature of its own (a diagonal
+/// Gaussian does not see the two powers' correlation otherwise).
 pub fn features(d: &Diagnosis) -> Vec<(String, f64)> {
     let mut out = Vec::new();
+    let mut mean_power: Vec<(usize, &str, f64)> = Vec::new();
     for g in &d.decision.groups {
         let prefix = format!("stage {} / {}", g.stage_index + 1, g.shaft);
-        out.push((
-            format!("{prefix}: significant sidebands"),
-            g.significant as f64,
-        ));
-        out.push((
-            format!("{prefix}: -log10 p"),
-            -(g.corrected_p_value.max(P_FLOOR)).log10(),
-        ));
-        let sers: Vec<f64> = d
+        let mut families = d
             .families
             .iter()
-            .filter(|f| f.stage_index == g.stage_index && f.shaft == g.shaft && !f.coincident)
+            .filter(|f| f.stage_index == g.stage_index && f.shaft == g.shaft && !f.coincident);
+        // The lines the verdict counts (`verdict::decide`).
+        let (mut power, mut n) = (0.0, 0usize);
+        for l in families.clone().flat_map(|f| &f.lines) {
+            if !l.shared && l.order.abs() >= MIN_COUNTED_ORDER {
+                power += 10f64.powf(l.test.snr_db / 10.0);
+                n += 1;
+            }
+        }
+        let mean = if n == 0 { 1.0 } else { power / n as f64 };
+        let log_mean = mean.max(MEAN_POWER_FLOOR).log10();
+        mean_power.push((g.stage_index, &g.shaft, log_mean));
+        out.push((format!("{prefix}: log10 mean sideband power"), log_mean));
+        let sers: Vec<f64> = families
+            .by_ref()
             .map(|f| f.metrics.sideband_energy_ratio)
             .filter(|v| v.is_finite())
             .collect();
@@ -667,6 +690,20 @@ pub fn features(d: &Diagnosis) -> Vec<(String, f64)> {
             sers.iter().sum::<f64>() / sers.len() as f64
         };
         out.push((format!("{prefix}: log10 SER"), (ser + SER_FLOOR).log10()));
+    }
+    for &(stage_a, shaft, a) in &mean_power {
+        for &(stage_b, other, b) in &mean_power {
+            if other == shaft && stage_b == stage_a + 1 {
+                out.push((
+                    format!(
+                        "{shaft}: stage {} / stage {} log10 sideband power",
+                        stage_b + 1,
+                        stage_a + 1
+                    ),
+                    b - a,
+                ));
+            }
+        }
     }
     for s in &d.stages {
         let snr = s
