@@ -48,10 +48,10 @@ pub const POPULATION_SEED: u64 = 0x6EA2_F417;
 /// Floor added to the sideband energy ratio before the logarithm
 /// (dimensionless): -40 dB, below any SER the pipeline resolves.
 const SER_FLOOR: f64 = 1e-4;
-/// Floor on a group's mean normalised sideband power before the logarithm
-/// (dimensionless, -20 dB): noise alone gives about 1 (0 dB) per line, so
-/// the floor only guards a group whose lines were all missing (power 0).
-const MEAN_POWER_FLOOR: f64 = 1e-2;
+/// Floor on one sideband's SNR before averaging, dB: noise alone gives
+/// about 0 dB (the largest bin of the search range over the local floor),
+/// so the floor only guards a line that was not found (`-inf`).
+const SIDEBAND_SNR_FLOOR_DB: f64 = -20.0;
 
 /// One simulated hypothesis: healthy (`gear: None`) or a broken tooth.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -641,46 +641,47 @@ pub fn add_noise(clean: &Recording, noise_rms: &[f64], seed: u64) -> Recording {
     }
 }
 
-/// The feature vector of a diagnosis, named: per (stage, shaft) group
-/// `log10` of the mean normalised power of its counted sidebands and
-/// `log10` of the mean sideband energy ratio of its families; per shaft
-/// meshing in two stages the contrast of their mean normalised powers; per
-/// stage the mesh fundamental's SNR (dB / 10); per shaft the significant
-/// envelope lines.
+/// The feature vector of a diagnosis, named: per (stage, shaft) group the
+/// mean SNR of its counted sidebands (dB / 10) and `log10` of the mean
+/// sideband energy ratio of its families; per shaft meshing in two stages
+/// the difference of their mean sideband SNRs; per stage the mesh
+/// fundamental's SNR (dB / 10); per shaft the significant envelope lines.
 ///
-/// The normalised power (a line's power over the local noise power, about
-/// 1 under noise) grows with the fault without bound, where the count of
-/// significant sidebands stops at the number tested and its binomial
-/// p-value is a function of that count (the two used to enter as separate
-/// features and counted the same evidence twice). Gears 2 and 3 of the seed
-/// bench share the intermediate shaft: their faults put sidebands at that
-/// shaft's rate around both stages' mesh harmonics, and what tells them
-/// apart is which stage's stiffness the pulse modulates, so the stage-2 over
-/// stage-1 power at that spacing is a feature of its own (a diagonal
-/// Gaussian does not see the two powers' correlation otherwise).
+/// The mean SNR over the lines the verdict counts grows with the fault
+/// without bound and moves with every line, where the count of significant
+/// sidebands stops at the number tested and only moves at the threshold, and
+/// the count's binomial p-value is a function of the count (the two used to
+/// enter as separate features and counted the same evidence twice). Gears 2
+/// and 3 of the seed bench share the intermediate shaft: their faults put
+/// sidebands at that shaft's rate around both stages' mesh harmonics, and
+/// what tells them apart is which stage's stiffness the pulse modulates, so
+/// the stage-2 minus stage-1 SNR at that spacing is a feature of its own (a
+/// diagonal Gaussian does not see the two SNRs' correlation otherwise).
 pub fn features(d: &Diagnosis) -> Vec<(String, f64)> {
     let mut out = Vec::new();
-    let mut mean_power: Vec<(usize, &str, f64)> = Vec::new();
+    let mut mean_snr: Vec<(usize, &str, f64)> = Vec::new();
     for g in &d.decision.groups {
         let prefix = format!("stage {} / {}", g.stage_index + 1, g.shaft);
-        let mut families = d
+        let families = d
             .families
             .iter()
             .filter(|f| f.stage_index == g.stage_index && f.shaft == g.shaft && !f.coincident);
-        // The lines the verdict counts (`verdict::decide`).
-        let (mut power, mut n) = (0.0, 0usize);
+        // The lines the verdict counts (`verdict::decide`); no line: noise.
+        let (mut sum_db, mut n) = (0.0, 0usize);
         for l in families.clone().flat_map(|f| &f.lines) {
             if !l.shared && l.order.abs() >= MIN_COUNTED_ORDER {
-                power += 10f64.powf(l.test.snr_db / 10.0);
+                sum_db += l.test.snr_db.max(SIDEBAND_SNR_FLOOR_DB);
                 n += 1;
             }
         }
-        let mean = if n == 0 { 1.0 } else { power / n as f64 };
-        let log_mean = mean.max(MEAN_POWER_FLOOR).log10();
-        mean_power.push((g.stage_index, &g.shaft, log_mean));
-        out.push((format!("{prefix}: log10 mean sideband power"), log_mean));
+        let snr = if n == 0 {
+            0.0
+        } else {
+            sum_db / n as f64 / 10.0
+        };
+        mean_snr.push((g.stage_index, &g.shaft, snr));
+        out.push((format!("{prefix}: mean sideband SNR dB/10"), snr));
         let sers: Vec<f64> = families
-            .by_ref()
             .map(|f| f.metrics.sideband_energy_ratio)
             .filter(|v| v.is_finite())
             .collect();
@@ -691,12 +692,12 @@ pub fn features(d: &Diagnosis) -> Vec<(String, f64)> {
         };
         out.push((format!("{prefix}: log10 SER"), (ser + SER_FLOOR).log10()));
     }
-    for &(stage_a, shaft, a) in &mean_power {
-        for &(stage_b, other, b) in &mean_power {
+    for &(stage_a, shaft, a) in &mean_snr {
+        for &(stage_b, other, b) in &mean_snr {
             if other == shaft && stage_b == stage_a + 1 {
                 out.push((
                     format!(
-                        "{shaft}: stage {} / stage {} log10 sideband power",
+                        "{shaft}: stage {} - stage {} sideband SNR dB/10",
                         stage_b + 1,
                         stage_a + 1
                     ),
