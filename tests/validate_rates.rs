@@ -45,7 +45,13 @@ struct Rates {
     right_gear: usize,
     right_shaft: usize,
     degree_abs_err: Vec<f64>,
+    /// Log-likelihood margin of gear 3 over gear 2 (negative: gear 2 named)
+    /// when they rank first and second, per fault phase index.
+    margins: Vec<Margin>,
 }
+
+/// Fault phase index and the log-likelihood margin of gear 3 over gear 2.
+type Margin = (usize, f64);
 
 fn measure(n: usize, degree: f64) -> Rates {
     let gb = Gearbox::seed_bench();
@@ -79,6 +85,7 @@ fn measure(n: usize, degree: f64) -> Rates {
         right_gear: 0,
         right_shaft: 0,
         degree_abs_err: Vec::new(),
+        margins: Vec::new(),
     };
     for i in 0..n {
         let noise = [gb.sensor.as_ref().unwrap().noise_rms_m_per_s2; 3];
@@ -101,6 +108,14 @@ fn measure(n: usize, degree: f64) -> Rates {
             if matches!(v.verdict.suspected_gears.first(), Some(2 | 3)) {
                 r.right_shaft += 1;
             }
+            let rank = &v.signature.as_ref().unwrap().gear_ranking;
+            if let [(a, la), (b, lb), ..] = rank[..] {
+                match (a, b) {
+                    (3, 2) => r.margins.push((i % faulty.len(), la - lb)),
+                    (2, 3) => r.margins.push((i % faulty.len(), lb - la)),
+                    _ => {}
+                }
+            }
             if v.verdict.suspected_gears.first() == Some(&3) {
                 r.right_gear += 1;
                 r.degree_abs_err
@@ -118,6 +133,24 @@ fn report(r: &Rates, degree: f64) {
         "degree {degree}: false alarms {}/{}, detected {}/{}, intermediate shaft named {}, gear 3 named {}, degree error mean {mean:.3} max {worst:.3}",
         r.false_alarms, r.healthy, r.detected, r.faulty, r.right_shaft, r.right_gear
     );
+    let right: Vec<&Margin> = r.margins.iter().filter(|m| m.1 > 0.0).collect();
+    let wrong: Vec<&Margin> = r.margins.iter().filter(|m| m.1 <= 0.0).collect();
+    let range = |v: &[&Margin]| {
+        if v.is_empty() {
+            return "none".to_string();
+        }
+        let lo = v.iter().map(|m| m.1.abs()).fold(f64::INFINITY, f64::min);
+        let hi = v.iter().map(|m| m.1.abs()).fold(0.0, f64::max);
+        format!("{} runs, |margin| {lo:.1}-{hi:.1}", v.len())
+    };
+    let mut wrong_phases: Vec<usize> = wrong.iter().map(|m| m.0).collect();
+    wrong_phases.sort_unstable();
+    wrong_phases.dedup();
+    eprintln!(
+        "  gear 3 over gear 2: right {}; wrong {} (phase indices {wrong_phases:?})",
+        range(&right),
+        range(&wrong)
+    );
 }
 
 #[test]
@@ -132,7 +165,7 @@ fn fresh_seeds_small_population() {
 }
 
 #[test]
-#[ignore = "population run for docs/validation.md (about a minute)"]
+#[ignore = "population run for docs/validation.md (seconds in release, minutes in debug)"]
 fn fresh_seeds_rates() {
     for degree in [0.1, 0.2, 0.3, 0.4] {
         report(&measure(30, degree), degree);
