@@ -373,3 +373,81 @@ fn denoised_recording_is_compared_with_denoised_simulations() {
         "raw simulations should not fit a denoised recording"
     );
 }
+
+/// Mean of `10 log10 X` for `X ~ Gamma(k, 1) / k`, the combined noise-only
+/// power over the summed floor of `k` axes at one bin:
+/// `10 / ln 10 (psi(k) - ln k)`, with `psi(3) = 3/2 - gamma_Euler`.
+fn noise_mean_db_one_bin_3_axes() -> f64 {
+    const EULER_GAMMA: f64 = 0.577_215_664_901_532_9;
+    10.0 / std::f64::consts::LN_10 * (1.5 - EULER_GAMMA - 3f64.ln())
+}
+
+/// Mean of `10 log10` of the largest of `bins` independent `Gamma(3, 1) / 3`
+/// draws, by quadrature of `ln x` against the density `bins F^(bins-1) f`.
+fn noise_mean_db_max_3_axes(bins: i32) -> f64 {
+    let cdf = |x: f64| 1.0 - (-3.0 * x).exp() * (1.0 + 3.0 * x + 4.5 * x * x);
+    let pdf = |x: f64| 13.5 * x * x * (-3.0 * x).exp();
+    let (n, hi) = (200_000, 20.0);
+    let h = hi / n as f64;
+    let mut e = 0.0;
+    for i in 0..n {
+        let x = (i as f64 + 0.5) * h;
+        e += x.ln() * bins as f64 * cdf(x).powi(bins - 1) * pdf(x) * h;
+    }
+    10.0 / std::f64::consts::LN_10 * e
+}
+
+/// The mean sideband SNR features against the noise-only statistics: a
+/// healthy recording's sidebands are noise, so each group's mean SNR (dB)
+/// lies between the mean of one bin's and of the largest of the searched
+/// bins' (`search_bins = 1`: 3 bins, correlated by the Hann window, so
+/// between independent and identical), within the sampling error of its
+/// lines. A broken tooth on gear 3 raises the intermediate-shaft groups
+/// above that; the stage contrast is the difference of the two groups.
+#[test]
+fn mean_sideband_snr_features_against_noise_statistics() {
+    use gearfault::diagnose::population::features;
+    /// Standard deviation of one noise line's SNR, dB (max of 3 bins,
+    /// Monte Carlo of 2e5 draws: 1.68; rounded up).
+    const LINE_SD_DB: f64 = 1.8;
+    /// Sampling allowance on a mean over n lines, in standard errors.
+    const Z_ALLOWANCE: f64 = 4.0;
+    let gb = Gearbox::seed_bench();
+    let opts = DiagnoseOptions {
+        input_speed_rpm: Some(SPEED_RPM),
+        ..Default::default()
+    };
+    let (lo, hi) = (noise_mean_db_one_bin_3_axes(), noise_mean_db_max_3_axes(3));
+    assert!((lo + 0.7636).abs() < 1e-3, "{lo}");
+    let healthy = model_recording(&gb, &bench_spec(None, 404));
+    let d = diagnose(&healthy, &gb, &opts).unwrap();
+    let f = features(&d);
+    let value = |f: &[(String, f64)], name: &str| {
+        f.iter()
+            .find(|(n, _)| n == name)
+            .unwrap_or_else(|| panic!("no feature {name}"))
+            .1
+    };
+    for g in &d.decision.groups {
+        let name = format!(
+            "stage {} / {}: mean sideband SNR dB/10",
+            g.stage_index + 1,
+            g.shaft
+        );
+        let db = 10.0 * value(&f, &name);
+        let se = LINE_SD_DB / (g.tested.max(1) as f64).sqrt();
+        assert!(
+            db > lo - Z_ALLOWANCE * se && db < hi + Z_ALLOWANCE * se,
+            "{name}: {db:.2} dB outside [{lo:.2}, {hi:.2}] +- {:.2} ({} lines)",
+            Z_ALLOWANCE * se,
+            g.tested
+        );
+    }
+    let faulty = model_recording(&gb, &bench_spec(fault3(0.4), 405));
+    let f3 = features(&diagnose(&faulty, &gb, &opts).unwrap());
+    let s1 = value(&f3, "stage 1 / intermediate: mean sideband SNR dB/10");
+    let s2 = value(&f3, "stage 2 / intermediate: mean sideband SNR dB/10");
+    assert!(10.0 * s1.min(s2) > hi + 3.0, "{s1} {s2}");
+    let contrast = value(&f3, "intermediate: stage 2 - stage 1 sideband SNR dB/10");
+    assert!((contrast - (s2 - s1)).abs() < 1e-12);
+}
