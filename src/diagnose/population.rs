@@ -5,6 +5,7 @@
 //! and reduced to a feature vector. Cached in [`ModelCache`].
 
 use super::regime::{steady_forces, SteadyState};
+use super::verdict::MIN_COUNTED_ORDER;
 use super::windowed::{windowed_faults, HealthyBase, HealthyOrbit};
 use super::{diagnose_with, DiagnoseOptions, Diagnosis};
 use crate::denoise::{denoise_recording, DenoiseConfig};
@@ -47,8 +48,10 @@ pub const POPULATION_SEED: u64 = 0x6EA2_F417;
 /// Floor added to the sideband energy ratio before the logarithm
 /// (dimensionless): -40 dB, below any SER the pipeline resolves.
 const SER_FLOOR: f64 = 1e-4;
-/// Smallest p-value kept before -log10 (f64 underflow guard).
-const P_FLOOR: f64 = 1e-300;
+/// Floor on one sideband's SNR before averaging, dB: noise alone gives
+/// about 0 dB (the largest bin of the search range over the local floor),
+/// so the floor only guards a line that was not found (`-inf`).
+const SIDEBAND_SNR_FLOOR_DB: f64 = -20.0;
 
 /// One simulated hypothesis: healthy (`gear: None`) or a broken tooth.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -641,25 +644,46 @@ pub fn add_noise(clean: &Recording, noise_rms: &[f64], seed: u64) -> Recording {
 }
 
 /// The feature vector of a diagnosis, named: per (stage, shaft) group the
-/// significant sideband count, `-log10` of its corrected p-value and
-/// `log10` of the mean sideband energy ratio of its families; per stage the
-/// mesh fundamental's SNR (dB / 10); per shaft the significant envelope lines.
+/// mean SNR of its counted sidebands (dB / 10) and `log10` of the mean
+/// sideband energy ratio of its families; per shaft meshing in two stages
+/// the difference of their mean sideband SNRs; per stage the mesh
+/// fundamental's SNR (dB / 10); per shaft the significant envelope lines.
+///
+/// The mean SNR over the lines the verdict counts grows with the fault
+/// without bound and moves with every line, where the count of significant
+/// sidebands stops at the number tested and only moves at the threshold, and
+/// the count's binomial p-value is a function of the count (the two used to
+/// enter as separate features and counted the same evidence twice). Gears 2
+/// and 3 of the seed bench share the intermediate shaft: their faults put
+/// sidebands at that shaft's rate around both stages' mesh harmonics, and
+/// what tells them apart is which stage's stiffness the pulse modulates, so
+/// the stage-2 minus stage-1 SNR at that spacing is a feature of its own (a
+/// diagonal Gaussian does not see the two SNRs' correlation otherwise).
 pub fn features(d: &Diagnosis) -> Vec<(String, f64)> {
     let mut out = Vec::new();
+    let mut mean_snr: Vec<(usize, &str, f64)> = Vec::new();
     for g in &d.decision.groups {
         let prefix = format!("stage {} / {}", g.stage_index + 1, g.shaft);
-        out.push((
-            format!("{prefix}: significant sidebands"),
-            g.significant as f64,
-        ));
-        out.push((
-            format!("{prefix}: -log10 p"),
-            -(g.corrected_p_value.max(P_FLOOR)).log10(),
-        ));
-        let sers: Vec<f64> = d
+        let families = d
             .families
             .iter()
-            .filter(|f| f.stage_index == g.stage_index && f.shaft == g.shaft && !f.coincident)
+            .filter(|f| f.stage_index == g.stage_index && f.shaft == g.shaft && !f.coincident);
+        // The lines the verdict counts (`verdict::decide`); no line: noise.
+        let (mut sum_db, mut n) = (0.0, 0usize);
+        for l in families.clone().flat_map(|f| &f.lines) {
+            if !l.shared && l.order.abs() >= MIN_COUNTED_ORDER {
+                sum_db += l.test.snr_db.max(SIDEBAND_SNR_FLOOR_DB);
+                n += 1;
+            }
+        }
+        let snr = if n == 0 {
+            0.0
+        } else {
+            sum_db / n as f64 / 10.0
+        };
+        mean_snr.push((g.stage_index, &g.shaft, snr));
+        out.push((format!("{prefix}: mean sideband SNR dB/10"), snr));
+        let sers: Vec<f64> = families
             .map(|f| f.metrics.sideband_energy_ratio)
             .filter(|v| v.is_finite())
             .collect();
@@ -669,6 +693,20 @@ pub fn features(d: &Diagnosis) -> Vec<(String, f64)> {
             sers.iter().sum::<f64>() / sers.len() as f64
         };
         out.push((format!("{prefix}: log10 SER"), (ser + SER_FLOOR).log10()));
+    }
+    for &(stage_a, shaft, a) in &mean_snr {
+        for &(stage_b, other, b) in &mean_snr {
+            if other == shaft && stage_b == stage_a + 1 {
+                out.push((
+                    format!(
+                        "{shaft}: stage {} - stage {} sideband SNR dB/10",
+                        stage_b + 1,
+                        stage_a + 1
+                    ),
+                    b - a,
+                ));
+            }
+        }
     }
     for s in &d.stages {
         let snr = s
