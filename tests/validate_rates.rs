@@ -45,27 +45,40 @@ struct Rates {
     right_gear: usize,
     right_shaft: usize,
     degree_abs_err: Vec<f64>,
-    /// Log-likelihood margin of gear 3 over gear 2 (negative: gear 2 named)
-    /// when they rank first and second, per fault phase index.
+    /// Log-likelihood margin of the broken gear over the other gear of its
+    /// shaft (negative: the other named) when they rank first and second,
+    /// per fault phase index.
     margins: Vec<Margin>,
 }
 
-/// Fault phase index and the log-likelihood margin of gear 3 over gear 2.
+/// Fault phase index and the log-likelihood margin of the true gear over
+/// its shaft mate.
 type Margin = (usize, f64);
 
-fn measure(n: usize, degree: f64) -> Rates {
+/// The other gear on the intermediate shaft (2 and 3 turn together).
+fn shaft_mate(gear: u32) -> u32 {
+    if gear == 2 {
+        3
+    } else {
+        2
+    }
+}
+
+/// Rates over `n` healthy and `n` faulty recordings, the fault on `gear`
+/// (2 or 3, the intermediate shaft's gears) at `degree`.
+fn measure(n: usize, gear: u32, degree: f64) -> Rates {
     let gb = Gearbox::seed_bench();
     let cache = ModelCache::new();
     let opts = ValidationOptions::default();
     let healthy = clean(&gb, None);
-    // Fault phases (in stage-2 mesh periods) the populations do not use.
+    // Fault phases (in mesh periods of the faulty stage) the populations do not use.
     let faulty: Vec<Recording> = [5.0, 17.0, 31.0]
         .iter()
         .map(|&p| {
             clean(
                 &gb,
                 Some(ToothFault {
-                    gear: 3,
+                    gear,
                     degree,
                     start_mesh_periods: p,
                 }),
@@ -76,6 +89,10 @@ fn measure(n: usize, degree: f64) -> Rates {
         input_speed_rpm: Some(SPEED_RPM),
         ..Default::default()
     };
+    // Every (gear, degree) cell draws its own seeds, healthy ones included,
+    // so the cells' healthy runs are distinct recordings.
+    let cell = u64::from(gear) * 1_000 + (degree * 100.0).round() as u64;
+    let base = FRESH_SEED + cell * 10_000;
     let mut planner = SpectrumPlanner::new();
     let mut r = Rates {
         healthy: 0,
@@ -89,16 +106,12 @@ fn measure(n: usize, degree: f64) -> Rates {
     };
     for i in 0..n {
         let noise = [gb.sensor.as_ref().unwrap().noise_rms_m_per_s2; 3];
-        let h = add_noise(&healthy, &noise, FRESH_SEED + 2 * i as u64);
+        let h = add_noise(&healthy, &noise, base + 2 * i as u64);
         let d = diagnose_with(&h, &gb, &dopts, None, &mut planner).unwrap();
         let v = validate(&h, &gb, &d, &cache, &opts).unwrap();
         r.healthy += 1;
         r.false_alarms += (v.verdict.verdict == Verdict::Fault) as usize;
-        let f = add_noise(
-            &faulty[i % faulty.len()],
-            &noise,
-            FRESH_SEED + 2 * i as u64 + 1,
-        );
+        let f = add_noise(&faulty[i % faulty.len()], &noise, base + 2 * i as u64 + 1);
         let d = diagnose_with(&f, &gb, &dopts, None, &mut planner).unwrap();
         let v = validate(&f, &gb, &d, &cache, &opts).unwrap();
         r.faulty += 1;
@@ -110,13 +123,14 @@ fn measure(n: usize, degree: f64) -> Rates {
             }
             let rank = &v.signature.as_ref().unwrap().gear_ranking;
             if let [(a, la), (b, lb), ..] = rank[..] {
-                match (a, b) {
-                    (3, 2) => r.margins.push((i % faulty.len(), la - lb)),
-                    (2, 3) => r.margins.push((i % faulty.len(), lb - la)),
-                    _ => {}
+                let mate = shaft_mate(gear);
+                if (a, b) == (gear, mate) {
+                    r.margins.push((i % faulty.len(), la - lb));
+                } else if (a, b) == (mate, gear) {
+                    r.margins.push((i % faulty.len(), lb - la));
                 }
             }
-            if v.verdict.suspected_gears.first() == Some(&3) {
+            if v.verdict.suspected_gears.first() == Some(&gear) {
                 r.right_gear += 1;
                 r.degree_abs_err
                     .push((v.verdict.severity.unwrap_or(0.0) - degree).abs());
@@ -126,11 +140,11 @@ fn measure(n: usize, degree: f64) -> Rates {
     r
 }
 
-fn report(r: &Rates, degree: f64) {
+fn report(r: &Rates, gear: u32, degree: f64) {
     let worst = r.degree_abs_err.iter().cloned().fold(0.0, f64::max);
     let mean = r.degree_abs_err.iter().sum::<f64>() / r.degree_abs_err.len().max(1) as f64;
     eprintln!(
-        "degree {degree}: false alarms {}/{}, detected {}/{}, intermediate shaft named {}, gear 3 named {}, degree error mean {mean:.3} max {worst:.3}",
+        "gear {gear}, degree {degree}: false alarms {}/{}, detected {}/{}, intermediate shaft named {}, gear {gear} named {}, degree error mean {mean:.3} max {worst:.3}",
         r.false_alarms, r.healthy, r.detected, r.faulty, r.right_shaft, r.right_gear
     );
     let right: Vec<&Margin> = r.margins.iter().filter(|m| m.1 > 0.0).collect();
@@ -147,7 +161,8 @@ fn report(r: &Rates, degree: f64) {
     wrong_phases.sort_unstable();
     wrong_phases.dedup();
     eprintln!(
-        "  gear 3 over gear 2: right {}; wrong {} (phase indices {wrong_phases:?})",
+        "  gear {gear} over gear {}: right {}; wrong {} (phase indices {wrong_phases:?})",
+        shaft_mate(gear),
         range(&right),
         range(&wrong)
     );
@@ -155,8 +170,8 @@ fn report(r: &Rates, degree: f64) {
 
 #[test]
 fn fresh_seeds_small_population() {
-    let r = measure(6, 0.4);
-    report(&r, 0.4);
+    let r = measure(6, 3, 0.4);
+    report(&r, 3, 0.4);
     assert_eq!(r.false_alarms, 0);
     assert_eq!(r.detected, r.faulty);
     // The shaft; between its two gears the model is not decisive over 20 s
@@ -168,6 +183,9 @@ fn fresh_seeds_small_population() {
 #[ignore = "population run for docs/validation.md (seconds in release, minutes in debug)"]
 fn fresh_seeds_rates() {
     for degree in [0.1, 0.2, 0.3, 0.4] {
-        report(&measure(30, degree), degree);
+        report(&measure(30, 3, degree), 3, degree);
+    }
+    for degree in [0.2, 0.4] {
+        report(&measure(30, 2, degree), 2, degree);
     }
 }
