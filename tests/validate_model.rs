@@ -3,7 +3,9 @@
 //! synthesiser's own noise, a different fault phase than the populations).
 
 use gearfault::diagnose::regime::{steady_forces, RegimeKind};
-use gearfault::diagnose::validate::{validate, ModelCache, ValidationOptions};
+use gearfault::diagnose::validate::{
+    validate, ModelCache, ValidationOptions, SAME_SHAFT_DECISIVE_NATS,
+};
 use gearfault::diagnose::{diagnose, DiagnoseOptions, Verdict};
 use gearfault::gearbox::Gearbox;
 use gearfault::model::synthesis::NoiseSpec;
@@ -71,25 +73,28 @@ fn faulty_gear3_named_with_degree_and_healthy_passes() {
     );
     assert_eq!(v.verdict.verdict, Verdict::Fault);
     // Gears 2 and 3 turn together on the intermediate shaft; over 20 s at
-    // 60 r/min their simulated signatures overlap and which one ranks first
-    // depends on where the pulses fall in the record (docs/validation.md).
-    // The shaft is what the model must get right; the gear must be one of
-    // the two, with the report saying so.
-    let top: Vec<u32> = sig.gear_ranking.iter().take(2).map(|g| g.0).collect();
+    // 60 r/min their simulated signatures can overlap, depending on where
+    // the pulses fall in the record (docs/validation.md). The shaft is what
+    // the model must get right. When it cannot decide between the two, the
+    // report must say so; when it can, the gear must be the broken one.
+    let top: Vec<(u32, f64)> = sig.gear_ranking.iter().take(2).copied().collect();
     assert!(
-        top.contains(&3) && top.contains(&2),
+        top.iter().any(|g| g.0 == 3) && top.iter().any(|g| g.0 == 2),
         "ranking {:?}",
         sig.gear_ranking
     );
-    assert!(matches!(v.verdict.suspected_gears.first(), Some(2 | 3)));
-    assert!(
-        v.verdict
-            .reasons
-            .iter()
-            .any(|r| r.contains("turn together on the intermediate shaft")),
-        "{:?}",
-        v.verdict.reasons
-    );
+    let says_inspect_both = v
+        .verdict
+        .reasons
+        .iter()
+        .any(|r| r.contains("turn together on the intermediate shaft"));
+    if top[0].1 - top[1].1 < SAME_SHAFT_DECISIVE_NATS {
+        assert!(says_inspect_both, "{:?}", v.verdict.reasons);
+        assert!(matches!(v.verdict.suspected_gears.first(), Some(2 | 3)));
+    } else {
+        assert!(!says_inspect_both, "{:?}", v.verdict.reasons);
+        assert_eq!(v.verdict.suspected_gears.first(), Some(&3), "{top:?}");
+    }
     let deg = v.verdict.severity.unwrap();
     // The truth lies between the simulated 0.2 and 0.4; the path
     // interpolation can only promise an estimate within that bracket.
