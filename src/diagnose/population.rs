@@ -892,15 +892,13 @@ pub fn population(
             })
             .collect();
         let per_class: Vec<ClassRuns> = per_class.into_iter().collect::<Result<_, _>>()?;
-        let results: Vec<&SeedRun> = per_class.iter().flat_map(|c| &c.1).collect();
-        let cleans: Vec<Arc<CleanSimulation>> = per_class.iter().map(|c| c.0.clone()).collect();
-        let names: Vec<String> = results
+        let names: Vec<String> = per_class
             .first()
+            .and_then(|c| c.1.first())
             .map(|r| r.0.iter().map(|(k, _)| k.clone()).collect())
             .unwrap_or_default();
-        let mut classes: Vec<ClassPopulation> = Vec::with_capacity(cleans.len());
-        for (c, clean) in cleans.iter().enumerate() {
-            let mine = &per_class[c].1;
+        let mut classes: Vec<ClassPopulation> = Vec::with_capacity(per_class.len());
+        for (clean, mine) in &per_class {
             let example = mine[0].2.clone().ok_or("missing example")?;
             classes.push(ClassPopulation {
                 clean: clean.clone(),
