@@ -35,6 +35,8 @@ pub enum Error {
     #[error(transparent)]
     Spectrum(#[from] crate::spectrum::SpectrumError),
     #[error(transparent)]
+    Baseline(#[from] crate::baseline::BaselineError),
+    #[error(transparent)]
     Diagnose(#[from] crate::diagnose::DiagnoseError),
     #[error(transparent)]
     Batch(#[from] crate::diagnose::batch::BatchError),

@@ -18,6 +18,7 @@
 //!
 //! [`cli`] is the thin command-line shell over all of it.
 
+pub mod baseline;
 pub mod cli;
 pub mod denoise;
 pub mod diagnose;

@@ -579,6 +579,7 @@ fn diagnose_path(
             denoise,
             model,
             tacho: None,
+            baseline: None,
         };
         let preloaded: BTreeMap<PathBuf, Arc<Gearbox>> = gearbox.into_iter().collect();
         let jobs = plan_jobs_preloaded(std::slice::from_ref(&path), &flags, preloaded);
@@ -675,6 +676,7 @@ fn diagnose_array(
             denoise,
             model,
             tacho: None,
+            baseline: None,
         };
         let started = std::time::Instant::now();
         let outcome =

@@ -1,7 +1,7 @@
 //! `gearfault diagnose PATHS... [--gearbox G.json] [--input-rpm R]
 //! [--input-torque NM] [--sample-rate HZ] [--channels ..] [--denoise]
 //! [--json PATH|-] [--report OUT.html|DIR] [--no-model] [--jobs N]
-//! [--tacho CHANNEL --pulses-per-rev N]`
+//! [--tacho CHANNEL --pulses-per-rev N] [--baseline HEALTHY...]`
 //!
 //! One file given as the only path: the single-recording table on stdout
 //! (or only the pretty JSON object with `--json -`), errors exit 2 as usual.
@@ -89,6 +89,12 @@ pub struct Args {
     /// Tachometer pulses per input-shaft revolution (with --tacho).
     #[arg(long, value_name = "N", requires = "tacho")]
     pub pulses_per_rev: Option<u32>,
+    /// Healthy baseline of the machine: a saved baseline
+    /// (`gearfault baseline build ... -o machine.baseline.json`), or healthy
+    /// recordings and directories of them. The verdict is then the
+    /// comparison with it at a 1 % false-alarm rate.
+    #[arg(long, value_name = "HEALTHY", num_args = 1..)]
+    pub baseline: Vec<PathBuf>,
 }
 
 fn check_positive(name: &str, v: Option<f64>) -> Result<(), Error> {
@@ -170,6 +176,16 @@ pub fn run(args: Args) -> Result<ExitStatus, Error> {
                 channel,
                 pulses_per_rev,
             }),
+        baseline: None,
+    };
+    let flags = if args.baseline.is_empty() {
+        flags
+    } else {
+        let b = crate::cli::baseline::load_baseline(&args.baseline, &flags)?;
+        BatchFlags {
+            baseline: Some(std::sync::Arc::new(b)),
+            ..flags
+        }
     };
     let jobs = plan_jobs(&args.paths, &flags)?;
     let target = match &args.report {

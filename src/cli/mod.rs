@@ -6,6 +6,7 @@
 use crate::error::{Error, ExitStatus};
 use clap::{Parser, Subcommand};
 
+pub mod baseline;
 pub mod bifurcate;
 pub mod denoise;
 pub mod diagnose;
@@ -35,6 +36,8 @@ pub enum Command {
     Spectrum(spectrum::Args),
     /// Diagnose recordings: pass (exit 0) or fault (exit 1).
     Diagnose(diagnose::Args),
+    /// Build a machine's healthy baseline (for `diagnose --baseline`).
+    Baseline(baseline::Args),
     /// Simulate the gearbox model: states or a synthetic recording.
     Simulate(simulate::Args),
     /// Classify one operating point of the model: period, Lyapunov, 0-1 test.
@@ -73,6 +76,7 @@ fn run(command: Command) -> Result<ExitStatus, Error> {
         Command::Denoise(args) => denoise::run(args),
         Command::Spectrum(args) => spectrum::run(args),
         Command::Diagnose(args) => diagnose::run(args),
+        Command::Baseline(args) => baseline::run(args),
         Command::Simulate(args) => simulate::run(args),
         Command::Orbit(args) => orbit::run(args),
         Command::Bifurcate(args) => bifurcate::run(args),

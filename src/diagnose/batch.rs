@@ -37,7 +37,7 @@
 
 use super::indicators::{gear_indicators, IndicatorTable};
 use super::validate::{validate, ModelCache, ValidationOptions};
-use super::{diagnose_with, DiagnoseOptions};
+use super::{diagnose_with, DiagnoseOptions, Verdict};
 use crate::gearbox::Gearbox;
 use crate::indicators::IndicatorEngine;
 use crate::recording::{read_path, ImportOptions, Recording};
@@ -152,6 +152,8 @@ pub struct BatchFlags {
     pub model: bool,
     /// `--tacho CHANNEL --pulses-per-rev N`.
     pub tacho: Option<crate::tracking::TachoChannel>,
+    /// `--baseline`: the healthy population of the machine.
+    pub baseline: Option<Arc<crate::baseline::Baseline>>,
 }
 
 impl BatchFlags {
@@ -192,6 +194,9 @@ pub struct FileSettings {
     pub model: bool,
     /// Tachometer channel.
     pub tacho: Option<crate::tracking::TachoChannel>,
+    /// Healthy baseline of the machine: when given, the verdict is the
+    /// comparison with it ([`crate::baseline`]).
+    pub baseline: Option<Arc<crate::baseline::Baseline>>,
 }
 
 /// One recording to diagnose, with its settings or why they failed.
@@ -309,6 +314,7 @@ fn resolve(
         denoise: flags.denoise,
         model: flags.model,
         tacho: flags.tacho.clone(),
+        baseline: flags.baseline.clone(),
     })
 }
 
@@ -461,8 +467,64 @@ pub fn diagnose_recording(
     } else {
         (None, None)
     };
-    let final_verdict = match (&validation, &validation_error) {
-        (Some(v), _) => FinalVerdict {
+    let baseline = match &settings.baseline {
+        Some(b) => {
+            let features = crate::baseline::features_of_diagnosed(
+                rec,
+                &spectrum,
+                gearbox,
+                settings.tacho.as_ref(),
+            )?;
+            let names = crate::baseline::feature_axes(&features.keys);
+            Some(b.compare(
+                &features,
+                &names,
+                gearbox,
+                crate::evidence::fuse::RECORDING_FALSE_ALARM_RATE,
+                file,
+            )?)
+        }
+        None => None,
+    };
+    let final_verdict = match (&baseline, &validation, &validation_error) {
+        (Some(c), v, err) => {
+            // The machine's own healthy population is the null: the
+            // comparison decides. The noise-only evidence and the model
+            // (which may not describe this machine) are reported beside it.
+            let mut reasons = vec![c.reason.clone()];
+            reasons.push(format!(
+                "Against the noise-only null (no baseline) the spectrum says {}.",
+                match spectrum.verdict {
+                    Verdict::Pass => "PASS",
+                    Verdict::Fault => "FAULT",
+                }
+            ));
+            if let Some(v) = v {
+                reasons.push(format!(
+                    "The model validation says {} (reported, not deciding: a baseline of the machine is given).",
+                    match v.verdict.verdict {
+                        Verdict::Pass => "PASS",
+                        Verdict::Fault => "FAULT",
+                    }
+                ));
+            } else if let Some(e) = err {
+                reasons.push(format!("Model validation could not run ({e})."));
+            }
+            FinalVerdict {
+                verdict: if c.fault {
+                    Verdict::Fault
+                } else {
+                    Verdict::Pass
+                },
+                suspected_gears: c.suspected_gears.clone(),
+                severity: None,
+                confidence: None,
+                low_confidence: false,
+                verdict_source: VerdictSource::Baseline,
+                reasons,
+            }
+        }
+        (None, Some(v), _) => FinalVerdict {
             verdict: v.verdict.verdict,
             suspected_gears: v.verdict.suspected_gears.clone(),
             severity: v.verdict.severity,
@@ -471,7 +533,7 @@ pub fn diagnose_recording(
             verdict_source: VerdictSource::Model,
             reasons: v.verdict.reasons.clone(),
         },
-        (None, err) => {
+        (None, None, err) => {
             let mut reasons = vec![spectrum.reason.clone()];
             if let Some(e) = err {
                 reasons.push(format!(
@@ -509,6 +571,7 @@ pub fn diagnose_recording(
             model: settings.model,
         },
         spectrum,
+        baseline,
         indicators,
         validation,
         validation_error,

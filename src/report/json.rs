@@ -26,6 +26,8 @@ pub enum VerdictSource {
     Model,
     /// The spectrum-only verdict (`--no-model`, or the model could not run).
     Spectrum,
+    /// The comparison with a healthy baseline of the machine (`--baseline`).
+    Baseline,
 }
 
 /// The verdict a technician acts on.
@@ -93,6 +95,10 @@ pub struct FileReport {
     pub settings: RunSettings,
     /// The spectrum-only diagnosis (its own schema version 1).
     pub spectrum: Diagnosis,
+    /// The comparison with the machine's healthy baseline (`--baseline`);
+    /// absent without one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub baseline: Option<crate::baseline::BaselineComparison>,
     /// Condition indicators per gear and axis.
     pub indicators: IndicatorTable,
     /// The model validation, when it ran.

@@ -127,6 +127,7 @@ pub fn render_report(r: &FileReport) -> String {
     let source = match fv.verdict_source {
         VerdictSource::Model => "model-validated",
         VerdictSource::Spectrum => "spectrum only",
+        VerdictSource::Baseline => "against the machine's baseline",
     };
     let _ = writeln!(s, "verdict: {verdict}");
     let _ = writeln!(
@@ -164,6 +165,9 @@ pub fn render_report(r: &FileReport) -> String {
     );
     let _ = writeln!(s);
     write_mesh_table(&mut s, d);
+    if let Some(b) = &r.baseline {
+        write_baseline_table(&mut s, b);
+    }
     write_evidence_table(&mut s, d);
     let _ = writeln!(s);
     let _ = writeln!(
@@ -262,6 +266,52 @@ pub fn render(d: &Diagnosis) -> String {
 
 /// The evidence table (kind, shaft, gear, statistic, null, p-values) and
 /// what was discounted, shared by both terminal reports.
+/// Features shown in the terminal against the baseline: the most extreme
+/// (the JSON report has every one).
+const BASELINE_ROWS_SHOWN: usize = 12;
+
+/// Each feature against the baseline's range, most significant first.
+fn write_baseline_table(s: &mut String, b: &crate::baseline::BaselineComparison) {
+    let _ = writeln!(s);
+    let _ = writeln!(
+        s,
+        "{:<58} {:>8} {:>17} {:>7} {:>10} flag   (against the baseline: {} of {} features, {} windows here, {} in {} baseline recording{})",
+        "feature",
+        "dB",
+        "baseline dB",
+        "t",
+        "p (corr)",
+        BASELINE_ROWS_SHOWN.min(b.features.len()),
+        b.features.len(),
+        b.windows,
+        b.baseline_windows,
+        b.baseline_recordings,
+        if b.baseline_recordings == 1 { "" } else { "s" }
+    );
+    let mut order: Vec<usize> = (0..b.features.len()).collect();
+    order.sort_by(|&i, &j| {
+        b.features[i]
+            .corrected_p_value
+            .total_cmp(&b.features[j].corrected_p_value)
+            .then(b.features[j].t.abs().total_cmp(&b.features[i].t.abs()))
+            .then(i.cmp(&j))
+    });
+    for &i in order.iter().take(BASELINE_ROWS_SHOWN) {
+        let f = &b.features[i];
+        let _ = writeln!(
+            s,
+            "{:<58} {:>8.1} {:>8.1}..{:<7.1} {:>7.2} {:>10.2e} {}",
+            f.description,
+            f.value_db,
+            f.baseline_min_db,
+            f.baseline_max_db,
+            f.t,
+            f.corrected_p_value,
+            if f.significant { "CHANGED" } else { "" }
+        );
+    }
+}
+
 fn write_evidence_table(s: &mut String, d: &crate::diagnose::Diagnosis) {
     let _ = writeln!(s);
     let _ = writeln!(

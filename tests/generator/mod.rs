@@ -368,6 +368,12 @@ pub struct GenOptions {
     pub axis_gains: bool,
     /// 16-bit quantisation (default off).
     pub quantise_16bit: bool,
+    /// One machine, several recordings: when set, every machine parameter
+    /// (gear sound, housing path, axis mixing, eccentricity, bearing, fault
+    /// angle, and the drawn speed unless `mean_speed_rpm` is given) comes
+    /// from this seed, and only the noise, knocks and bearing jitter from
+    /// the recording's (default `None`: everything from the recording's seed).
+    pub machine_seed: Option<u64>,
 }
 
 impl Default for GenOptions {
@@ -387,6 +393,7 @@ impl Default for GenOptions {
             stages: None,
             axis_gains: true,
             quantise_16bit: false,
+            machine_seed: None,
         }
     }
 }
@@ -606,7 +613,7 @@ pub fn generate(gearbox: &Gearbox, options: &GenOptions, seed: u64) -> Generated
     let fs = options.fs_hz;
     let n = (options.duration_s * fs).round() as usize;
     let nyq_limit = ANTI_ALIAS_FRACTION * fs;
-    let mut p = rng(seed, Stream::Params);
+    let mut p = rng(options.machine_seed.unwrap_or(seed), Stream::Params);
 
     // ---- Parameters, all drawn in a fixed order whether used or not ----
     let drawn_mean_rpm = uniform(&mut p, options.speed_range_rpm);
