@@ -71,6 +71,7 @@ pub enum FeatureKind {
     FirstOrderSidebands,
     /// Higher-order sideband energy over the carriers', dB.
     HigherOrderSidebands,
+
     /// Kurtosis of the detrended window, dB (`10 log10(m4 / m2^2)`).
     Kurtosis,
 }
@@ -82,6 +83,7 @@ impl FeatureKind {
             FeatureKind::MeshLevel => "mesh level",
             FeatureKind::FirstOrderSidebands => "first-order sidebands",
             FeatureKind::HigherOrderSidebands => "higher-order sidebands",
+
             FeatureKind::Kurtosis => "kurtosis",
         }
     }

@@ -21,10 +21,13 @@
 //! - `s_w^2` is the pooled within-recording variance (`n - R` degrees of
 //!   freedom);
 //! - `s_b^2` is the ANOVA estimate from the recording means (`R - 1` df),
-//!   but never below [`MIN_BETWEEN_RECORDING_SD_DB`]^2: with one recording,
-//!   or recordings all at one load, the between-recording spread is not
-//!   measured, and a new day's recording at another load differs by more
-//!   than its windows do.
+//!   but never below [`MIN_BETWEEN_RECORDING_SD_DB`]^2 (then taken as
+//!   known): with one recording, or a few at similar loads, the
+//!   between-recording spread is not measured, and a new day's recording
+//!   at another load differs by more than its windows do. (Measured on the
+//!   independent generator, four recordings of a machine at loads drawn
+//!   apart: without this floor 4 % of healthy recordings were called
+//!   changed, 9 % with every confounder; with it 0 % and 2 %.)
 //! - `mu` is the mean of the recording means.
 //!
 //! The new recording's mean then differs from `mu` with variance
@@ -38,8 +41,21 @@
 //! [`crate::evidence::fuse`], for the same reason: the features are
 //! dependent in ways that are not modelled.
 //!
+//! # The noise-only evidence joins when the baseline passes it
+//! The model-independent evidence of [`crate::evidence`] tests each
+//! sideband family and envelope line against the recording's own noise;
+//! that null holds on a machine whose healthy spectrum has no such lines
+//! and fails on one that has them (the NREL rig's healthy recordings are
+//! FAULT under it). The baseline tests it: when every healthy baseline
+//! recording passes under the noise-only null, the noise-only evidence of
+//! the recording joins the comparison, each family at half the false-alarm
+//! rate (Bonferroni over the two); when any fails, only the baseline
+//! features decide. The machine's own recordings thus choose the null.
+//!
 //! # Naming
-//! The most significant feature names what changed: sidebands of a shaft
+//! When the noise-only evidence decides (it is the more significant for
+//! its share), its own naming is used. Otherwise the most significant
+//! feature names what changed: sidebands of a shaft
 //! around a stage name that stage's gear on that shaft; a mesh level names
 //! both gears of its stage; kurtosis names no gear.
 //!
@@ -48,10 +64,10 @@
 //! cancels. What a load change does to the *shape* (the harmonic pattern,
 //! sidebands relative to the carrier) is machine-specific: on a machine
 //! whose pattern moves by more than a few dB with load, a baseline at one
-//! load will call another load a change. The floor on `s_b` tolerates
-//! about +-6 dB on one feature (3 floors); beyond that, build the baseline
-//! from healthy recordings at the loads the machine runs at, and `s_b` is
-//! then measured.
+//! load will call another load a change. With one baseline recording the
+//! assumed `s_b` tolerates about +-6 dB on one feature (3 sd); build the
+//! baseline from healthy recordings at the loads the machine runs at, and
+//! `s_b` is measured instead.
 
 pub mod features;
 
@@ -65,7 +81,8 @@ use statrs::distribution::{ContinuousCDF, StudentsT};
 /// of the Hann main lobe (+-2 bins) of their neighbours.
 pub const WINDOW_REVOLUTIONS: f64 = 4.0;
 
-/// Least between-recording standard deviation of every feature, dB. In
+/// Least between-recording standard deviation of every feature, dB (what
+/// is assumed when the baseline cannot measure it). In
 /// spectral trend monitoring a change of 6 dB (twice the amplitude) of a
 /// machine's line from its baseline is the customary threshold of a
 /// significant change, 20 dB a serious one (R. B. Randall, *Vibration-based
@@ -139,6 +156,12 @@ pub struct BaselineRecording {
     pub window_samples: usize,
     /// Per window, the value of every feature in [`Baseline::features`] order (dB).
     pub windows: Vec<Vec<f64>>,
+    /// Smallest corrected p-value of the recording's noise-only evidence
+    /// (its spectrum diagnosis without a baseline); below the false-alarm
+    /// rate, this healthy recording fails the noise-only null.
+    pub noise_min_corrected_p_value: f64,
+    /// Its spectrum verdict under the noise-only null was FAULT.
+    pub noise_null_fault: bool,
 }
 
 /// The healthy population of a machine (saved as JSON).
@@ -160,6 +183,23 @@ pub struct Baseline {
     pub features: Vec<FeatureKey>,
     /// The recordings.
     pub recordings: Vec<BaselineRecording>,
+}
+
+/// One healthy recording's part of a baseline being built.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BaselineInput {
+    /// Where it came from.
+    pub source: String,
+    /// Sampling rate, Hz.
+    pub sample_rate_hz: f64,
+    /// Input speed, r/min.
+    pub input_speed_rpm: f64,
+    /// Its noise-only smallest corrected p-value.
+    pub noise_min_corrected_p_value: f64,
+    /// Its noise-only verdict was FAULT.
+    pub noise_null_fault: bool,
+    /// Its window features.
+    pub features: RecordingFeatures,
 }
 
 /// Fewest windows in a baseline: with two, the within-recording spread has
@@ -265,9 +305,9 @@ impl Baseline {
     pub fn from_features(
         gearbox: &Gearbox,
         channels: Vec<String>,
-        recordings: Vec<(String, f64, f64, RecordingFeatures)>,
+        recordings: Vec<BaselineInput>,
     ) -> Result<Self, BaselineError> {
-        let total: usize = recordings.iter().map(|r| r.3.windows.len()).sum();
+        let total: usize = recordings.iter().map(|r| r.features.windows.len()).sum();
         if total < MIN_BASELINE_WINDOWS {
             return Err(BaselineError::TooFewWindows {
                 found: total,
@@ -275,15 +315,16 @@ impl Baseline {
             });
         }
         let keys: Vec<FeatureKey> = recordings[0]
-            .3
+            .features
             .keys
             .iter()
-            .filter(|k| recordings.iter().all(|r| r.3.keys.contains(k)))
+            .filter(|k| recordings.iter().all(|r| r.features.keys.contains(k)))
             .cloned()
             .collect();
         let recordings = recordings
             .into_iter()
-            .map(|(source, sample_rate_hz, input_speed_rpm, f)| {
+            .map(|input| {
+                let f = &input.features;
                 let index: Vec<usize> = keys
                     .iter()
                     .map(|k| {
@@ -294,9 +335,11 @@ impl Baseline {
                     })
                     .collect();
                 BaselineRecording {
-                    source,
-                    sample_rate_hz,
-                    input_speed_rpm,
+                    source: input.source.clone(),
+                    sample_rate_hz: input.sample_rate_hz,
+                    input_speed_rpm: input.input_speed_rpm,
+                    noise_min_corrected_p_value: input.noise_min_corrected_p_value,
+                    noise_null_fault: input.noise_null_fault,
                     window_samples: f.window_samples,
                     windows: f
                         .windows
@@ -372,6 +415,12 @@ impl Baseline {
         Ok(b)
     }
 
+    /// Whether every baseline recording passed under the noise-only null:
+    /// the noise-only evidence is then valid for this machine.
+    pub fn noise_null_holds(&self) -> bool {
+        self.recordings.iter().all(|r| !r.noise_null_fault)
+    }
+
     /// Windows in all.
     pub fn window_count(&self) -> usize {
         self.recordings.iter().map(|r| r.windows.len()).sum()
@@ -402,6 +451,7 @@ impl Baseline {
         gearbox: &Gearbox,
         alpha: f64,
         source_name: &str,
+        noise: Option<&crate::evidence::fuse::Fusion>,
     ) -> Result<BaselineComparison, BaselineError> {
         if gearbox.name != self.gearbox_name {
             return Err(BaselineError::GearboxMismatch {
@@ -458,10 +508,15 @@ impl Baseline {
                 recording_channels: recording_channels.join(", "),
             });
         }
+        // The noise-only evidence joins when every healthy recording of the
+        // baseline passed under it; the false-alarm rate is then split
+        // between the two families (Bonferroni again).
+        let noise = noise.filter(|_| self.noise_null_holds());
+        let feature_alpha = if noise.is_some() { alpha / 2.0 } else { alpha };
         let m = items.len() as f64;
         for it in &mut items {
             it.corrected_p_value = (it.p_value * m).min(1.0);
-            it.significant = it.corrected_p_value < alpha;
+            it.significant = it.corrected_p_value < feature_alpha;
         }
         let best = items
             .iter()
@@ -473,11 +528,20 @@ impl Baseline {
             })
             .map(|(i, _)| i)
             .expect("items is not empty");
-        let fault = items[best].significant;
-        let (suspected_shaft, suspected_gears) = if fault {
-            name_gears(&items[best].feature, gearbox)
-        } else {
-            (None, Vec::new())
+        let features_fault = items[best].significant;
+        let noise_fault = noise.is_some_and(|f| f.min_corrected_p_value < alpha / 2.0);
+        // The family whose evidence is stronger for its share names the gear.
+        let noise_decides = noise_fault
+            && (!features_fault
+                || noise.map_or(1.0, |f| f.min_corrected_p_value) <= items[best].corrected_p_value);
+        let fault = features_fault || noise_fault;
+        let (suspected_shaft, suspected_gears) = match (noise_decides, fault) {
+            (true, _) => {
+                let f = noise.expect("noise decides only when present");
+                (f.suspected_shaft.clone(), f.suspected_gears.clone())
+            }
+            (false, true) => name_gears(&items[best].feature, gearbox),
+            (false, false) => (None, Vec::new()),
         };
         let b = &items[best];
         let direction = if b.t > 0.0 { "above" } else { "below" };
@@ -489,7 +553,28 @@ impl Baseline {
             self.recordings.len(),
             if self.recordings.len() == 1 { "" } else { "s" }
         );
-        let reason = if fault {
+        let noise_note = match (noise, self.noise_null_holds()) {
+            (Some(f), _) => format!(
+                " The noise-only evidence, which every baseline recording passed, {} (smallest corrected p {:.2e}, at {}).",
+                if noise_fault { "also finds a fault" } else { "finds none" },
+                f.min_corrected_p_value,
+                alpha / 2.0
+            ),
+            (None, false) => " The noise-only evidence does not decide: the baseline's own healthy recordings fail it.".to_string(),
+            (None, true) => String::new(),
+        };
+        let reason = if noise_decides {
+            let f = noise.expect("noise decides only when present");
+            format!(
+                "Fault against the noise-only null, which this machine's healthy baseline recordings all pass: {}{}",
+                f.reason,
+                if features_fault {
+                    format!(" The baseline features also changed: {} is {:.1} dB ({range}).", b.description, b.value_db)
+                } else {
+                    String::new()
+                }
+            )
+        } else if fault {
             format!(
                 "Changed from the healthy baseline: {} is {:.1} dB, {:.1} dB {direction} the baseline mean ({range}); corrected p = {:.2e} < {alpha} over {} features.",
                 b.description,
@@ -508,9 +593,21 @@ impl Baseline {
                 b.corrected_p_value
             )
         };
+        let reason = if noise_decides {
+            reason
+        } else {
+            format!("{reason}{noise_note}")
+        };
         Ok(BaselineComparison {
             method: "random-effects t, two-sided, bonferroni",
             alpha,
+            noise_null_holds: self.noise_null_holds(),
+            noise_min_corrected_p_value: noise.map(|f| f.min_corrected_p_value),
+            decided_by: if noise_decides {
+                "noise-only evidence"
+            } else {
+                "baseline features"
+            },
             windows: recording.windows.len(),
             window_samples: recording.window_samples,
             baseline_windows: self.window_count(),
@@ -595,6 +692,7 @@ pub fn diagnose_against(
         gearbox,
         options.false_alarm_rate,
         &rec.source,
+        Some(&d.fusion),
     )?;
     Ok((d, c))
 }
@@ -616,7 +714,7 @@ pub fn feature_axes(keys: &[FeatureKey]) -> Vec<String> {
 pub struct BaselineBuilder {
     planner: crate::spectrum::SpectrumPlanner,
     channels: Option<Vec<String>>,
-    parts: Vec<(String, f64, f64, RecordingFeatures)>,
+    parts: Vec<BaselineInput>,
 }
 
 impl BaselineBuilder {
@@ -651,12 +749,14 @@ impl BaselineBuilder {
             }
             Some(_) => {}
         }
-        self.parts.push((
-            rec.source.clone(),
-            rec.sample_rate_hz,
-            d.speed.input_speed_rpm,
-            f,
-        ));
+        self.parts.push(BaselineInput {
+            source: rec.source.clone(),
+            sample_rate_hz: rec.sample_rate_hz,
+            input_speed_rpm: d.speed.input_speed_rpm,
+            noise_min_corrected_p_value: d.fusion.min_corrected_p_value,
+            noise_null_fault: d.fusion.fault,
+            features: f,
+        });
         Ok(())
     }
 
@@ -837,6 +937,15 @@ pub struct BaselineComparison {
     pub baseline_recordings: usize,
     /// [`MIN_BETWEEN_RECORDING_SD_DB`].
     pub min_between_recording_sd_db: f64,
+    /// Every baseline recording passed under the noise-only null, so the
+    /// noise-only evidence joins the comparison (at half the false-alarm
+    /// rate, the features at the other half).
+    pub noise_null_holds: bool,
+    /// The recording's smallest corrected p-value under the noise-only
+    /// null, when that evidence joined.
+    pub noise_min_corrected_p_value: Option<f64>,
+    /// "baseline features" or "noise-only evidence": which family names the gear.
+    pub decided_by: &'static str,
     /// Changed from the baseline.
     pub fault: bool,
     /// Shaft named by the most significant feature (sidebands only).

@@ -482,6 +482,7 @@ pub fn diagnose_recording(
                 gearbox,
                 crate::evidence::fuse::RECORDING_FALSE_ALARM_RATE,
                 file,
+                Some(&spectrum.fusion),
             )?)
         }
         None => None,
@@ -492,13 +493,6 @@ pub fn diagnose_recording(
             // comparison decides. The noise-only evidence and the model
             // (which may not describe this machine) are reported beside it.
             let mut reasons = vec![c.reason.clone()];
-            reasons.push(format!(
-                "Against the noise-only null (no baseline) the spectrum says {}.",
-                match spectrum.verdict {
-                    Verdict::Pass => "PASS",
-                    Verdict::Fault => "FAULT",
-                }
-            ));
             if let Some(v) = v {
                 reasons.push(format!(
                     "The model validation says {} (reported, not deciding: a baseline of the machine is given).",

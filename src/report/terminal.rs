@@ -29,6 +29,9 @@ fn confidence_text(r: &FileReport) -> String {
                 ""
             }
         ),
+        None if r.final_verdict.verdict_source == VerdictSource::Baseline => {
+            "not calibrated (a test against the baseline)".to_string()
+        }
         None => "spectrum only".to_string(),
     }
 }
