@@ -127,7 +127,7 @@ fn py_err_with(err: &Error, message: String) -> PyErr {
         Error::Gearbox(_) => GearboxError::new_err(message),
         Error::Denoise(_) => DenoiseError::new_err(message),
         Error::Spectrum(_) => SpectrumError::new_err(message),
-        Error::Diagnose(_) | Error::Indicator(_) | Error::Batch(_) => {
+        Error::Diagnose(_) | Error::Indicator(_) | Error::Batch(_) | Error::Baseline(_) => {
             DiagnoseError::new_err(message)
         }
         Error::Model(_) | Error::Synthesis(_) | Error::Analysis(_) | Error::Orbit(_) => {
@@ -160,15 +160,16 @@ fn detached<T: Send>(
 }
 
 /// An error made without the GIL, turned into a Python exception after.
+/// Boxed: the library's `Error` is large, and this travels in `Result`s.
 enum PyErrLater {
-    Library(Error),
+    Library(Box<Error>),
     /// A failed recording of `diagnose`: its kind and its message.
-    Failure(Error, String),
+    Failure(Box<Error>, String),
 }
 
 impl From<Error> for PyErrLater {
     fn from(e: Error) -> Self {
-        PyErrLater::Library(e)
+        PyErrLater::Library(Box::new(e))
     }
 }
 
@@ -544,10 +545,24 @@ fn gearbox_arg(
     }
 }
 
+/// `flags` with the machine's baseline from `paths` (`--baseline`: a saved
+/// baseline, or healthy recordings built with these flags); unchanged when
+/// `paths` is empty.
+fn with_baseline(flags: BatchFlags, paths: &[PathBuf]) -> Result<BatchFlags, Error> {
+    if paths.is_empty() {
+        return Ok(flags);
+    }
+    let b = cli::baseline::load_baseline(paths, &flags)?;
+    Ok(BatchFlags {
+        baseline: Some(Arc::new(b)),
+        ..flags
+    })
+}
+
 /// Diagnoses one recording file exactly as `gearfault diagnose FILE --json -`
 /// does (same flags, same sidecar rules); returns the report as JSON text.
 #[pyfunction]
-#[pyo3(signature = (path, gearbox_path, gearbox_json, input_rpm, input_torque_n_m, sample_rate_hz, channels, denoise, model))]
+#[pyo3(signature = (path, gearbox_path, gearbox_json, input_rpm, input_torque_n_m, sample_rate_hz, channels, denoise, model, baseline))]
 #[allow(clippy::too_many_arguments)]
 fn diagnose_path(
     py: Python<'_>,
@@ -560,6 +575,7 @@ fn diagnose_path(
     channels: Vec<String>,
     denoise: bool,
     model: bool,
+    baseline: Vec<PathBuf>,
 ) -> PyResult<String> {
     positive("input_rpm", input_rpm)?;
     positive("sample_rate_hz", sample_rate_hz)?;
@@ -581,6 +597,7 @@ fn diagnose_path(
             tacho: None,
             baseline: None,
         };
+        let flags = with_baseline(flags, &baseline)?;
         let preloaded: BTreeMap<PathBuf, Arc<Gearbox>> = gearbox.into_iter().collect();
         let jobs = plan_jobs_preloaded(std::slice::from_ref(&path), &flags, preloaded);
         // One path that is not a directory: one job (a directory is the
@@ -596,7 +613,7 @@ fn diagnose_path(
             Ok(s) => s,
             Err(e) => {
                 let message = FileFailure::new(&job.path, None, &e).message;
-                return Err(PyErrLater::Failure(e, message));
+                return Err(PyErrLater::Failure(Box::new(e), message));
             }
         };
         let outcome = WORKSPACE.with_borrow_mut(|ws| {
@@ -607,7 +624,7 @@ fn diagnose_path(
                 .map_err(|e| Error::Usage(format!("cannot serialise the report: {e}")))?),
             Err(e) => {
                 let message = FileFailure::new(&job.path, settings.label.clone(), &e).message;
-                Err(PyErrLater::Failure(e, message))
+                Err(PyErrLater::Failure(Box::new(e), message))
             }
         }
     })
@@ -616,7 +633,7 @@ fn diagnose_path(
 /// Diagnoses an in-memory recording (samples x channels) as
 /// [`diagnose_path`] would the same samples in a file; returns JSON text.
 #[pyfunction]
-#[pyo3(signature = (x, sample_rate_hz, names, units, source, gearbox_path, gearbox_json, input_rpm, input_torque_n_m, denoise, model))]
+#[pyo3(signature = (x, sample_rate_hz, names, units, source, gearbox_path, gearbox_json, input_rpm, input_torque_n_m, denoise, model, baseline))]
 #[allow(clippy::too_many_arguments)]
 fn diagnose_array(
     py: Python<'_>,
@@ -631,6 +648,7 @@ fn diagnose_array(
     input_torque_n_m: Option<f64>,
     denoise: bool,
     model: bool,
+    baseline: Vec<PathBuf>,
 ) -> PyResult<String> {
     positive("input_rpm", input_rpm)?;
     positive("sample_rate_hz", Some(sample_rate_hz))?;
@@ -676,7 +694,15 @@ fn diagnose_array(
             denoise,
             model,
             tacho: None,
-            baseline: None,
+            baseline: with_baseline(
+                BatchFlags {
+                    gearbox: None,
+                    denoise,
+                    ..BatchFlags::default()
+                },
+                &baseline,
+            )?
+            .baseline,
         };
         let started = std::time::Instant::now();
         let outcome =
@@ -687,7 +713,7 @@ fn diagnose_array(
                 .map_err(|e| Error::Usage(format!("cannot serialise the report: {e}")))?),
             Err(e) => {
                 let message = FileFailure::new(Path::new(&source), None, &e).message;
-                Err(PyErrLater::Failure(e, message))
+                Err(PyErrLater::Failure(Box::new(e), message))
             }
         }
     })

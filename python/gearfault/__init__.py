@@ -249,6 +249,7 @@ def diagnose(
     channels: Optional[Sequence[Union[str, int]]] = None,
     model: bool = True,
     denoise: bool = False,
+    baseline: Union[None, PathLike, Sequence[PathLike]] = None,
 ) -> Dict[str, Any]:
     """Diagnoses one recording: the dict of ``gearfault diagnose FILE --json -``.
 
@@ -272,16 +273,27 @@ def diagnose(
         channels: for a file, the channels to use (names or indices).
         model: validate against the gear model (``False``: ``--no-model``).
         denoise: wavelet-denoise first (``--denoise``, db8, level 5).
+        baseline: the machine's healthy baseline (``--baseline``): a saved
+            baseline file (``gearfault baseline build ... -o m.baseline.json``)
+            or healthy recordings (files or folders, read with this call's
+            gearbox, rate and channels). The verdict is then the comparison
+            with it (``verdict_source == "baseline"``, the ``baseline`` key).
 
     Raises:
         RecordingError, GearboxError, DiagnoseError, InputError: with the CLI's message.
     """
     gb_path, gb_json = _gearbox_args(gearbox)
+    if baseline is None:
+        base = []
+    elif isinstance(baseline, (str, os.PathLike)):
+        base = [os.fspath(baseline)]
+    else:
+        base = [os.fspath(p) for p in baseline]
     if isinstance(source, (str, os.PathLike)):
         chans = [] if channels is None else [str(c) for c in channels]
         text = _gearfault.diagnose_path(
             os.fspath(source), gb_path, gb_json, input_rpm, input_torque_n_m,
-            sample_rate_hz, chans, denoise, model,
+            sample_rate_hz, chans, denoise, model, base,
         )
     else:
         if channels is not None:
@@ -299,7 +311,7 @@ def diagnose(
             data, rate, names, units, src = source, sample_rate_hz, None, None, "<array>"
         text = _gearfault.diagnose_array(
             data, float(rate), names, units, src, gb_path, gb_json, input_rpm,
-            input_torque_n_m, denoise, model,
+            input_torque_n_m, denoise, model, base,
         )
     return json.loads(text)
 

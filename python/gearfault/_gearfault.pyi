@@ -58,6 +58,7 @@ def diagnose_path(
     channels: List[str],
     denoise: bool,
     model: bool,
+    baseline: List[str],
 ) -> str: ...
 def diagnose_array(
     x: FloatArray,
@@ -71,6 +72,7 @@ def diagnose_array(
     input_torque_n_m: Optional[float],
     denoise: bool,
     model: bool,
+    baseline: List[str],
 ) -> str: ...
 def simulate(
     input_rpm: Optional[float],

@@ -71,7 +71,6 @@ pub enum FeatureKind {
     FirstOrderSidebands,
     /// Higher-order sideband energy over the carriers', dB.
     HigherOrderSidebands,
-
     /// Kurtosis of the detrended window, dB (`10 log10(m4 / m2^2)`).
     Kurtosis,
 }
@@ -83,7 +82,6 @@ impl FeatureKind {
             FeatureKind::MeshLevel => "mesh level",
             FeatureKind::FirstOrderSidebands => "first-order sidebands",
             FeatureKind::HigherOrderSidebands => "higher-order sidebands",
-
             FeatureKind::Kurtosis => "kurtosis",
         }
     }
@@ -585,8 +583,10 @@ mod tests {
         let mut an = WindowAnalyser::new();
         an.features(&[&x], &names, fs, &kin, &keys, &mut a);
         an.features(&[&y], &names, fs, &kin, &keys, &mut b);
+        // dB values down to the noise floor (about -140 dB here): equal to
+        // rounding (relative 1e-10), not to an absolute 1e-9 dB.
         for (u, v) in a.iter().zip(&b) {
-            assert!((u - v).abs() < 1e-9, "{u} {v}");
+            assert!((u - v).abs() < 1e-10 * u.abs().max(1.0), "{u} {v}");
         }
     }
 }
