@@ -71,6 +71,44 @@ fn build_then_diagnose_against_the_saved_baseline() {
 }
 
 #[test]
+fn the_html_report_shows_every_feature_against_the_baseline_range() {
+    let dir = tempfile::tempdir().unwrap();
+    let html = dir.path().join("b30hz0.html");
+    let json = dir.path().join("b30hz0.json");
+    let healthy = example("h30hz0.csv.gz");
+    let out = run(&[
+        "diagnose",
+        s(&example("b30hz0.csv.gz")),
+        "--no-model",
+        "--baseline",
+        s(&healthy),
+        "--report",
+        s(&html),
+        "--json",
+        s(&json),
+    ]);
+    assert_exit(&out, 1, "broken against the healthy baseline");
+    let page = std::fs::read_to_string(&html).unwrap();
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert!(page.contains("Against the machine&#39;s healthy baseline"));
+    let features = r["baseline"]["features"].as_array().unwrap();
+    // One row per feature, each with its baseline range as the JSON has it.
+    for f in features {
+        let range = format!(
+            "{:.1} to {:.1}",
+            f["baseline_min_db"].as_f64().unwrap(),
+            f["baseline_max_db"].as_f64().unwrap()
+        );
+        assert!(page.contains(&range), "no range {range} in the HTML");
+    }
+    assert_eq!(
+        page.matches("CHANGED").count(),
+        features.iter().filter(|f| f["significant"] == true).count()
+    );
+}
+
+#[test]
 fn the_healthy_recording_passes_against_itself() {
     let healthy = example("h30hz0.csv.gz");
     let out = run(&[

@@ -60,8 +60,14 @@ pub fn build_report(
         })
     };
     let mut reasons = fv.reasons.join(" ");
-    if fv.verdict_source == VerdictSource::Spectrum {
-        reasons.push_str(" Spectrum-only verdict: no model-based confidence.");
+    match fv.verdict_source {
+        VerdictSource::Spectrum => {
+            reasons.push_str(" Spectrum-only verdict: no model-based confidence.")
+        }
+        VerdictSource::Baseline => reasons.push_str(
+            " Verdict against the machine's healthy baseline: no model-based confidence.",
+        ),
+        VerdictSource::Model => {}
     }
     let verdict = Verdict {
         outcome: match fv.verdict {
@@ -86,6 +92,9 @@ pub fn build_report(
         sections.push(sec);
     }
     sections.push(time_section(report, recording, gearbox)?);
+    if let Some(b) = &report.baseline {
+        sections.push(baseline_section(b));
+    }
     sections.push(indicator_section(&report.indicators));
     sections.extend(extra);
     let title = format!(
@@ -605,6 +614,80 @@ fn speed_profile_section(d: &crate::diagnose::Diagnosis) -> Result<Option<Sectio
         tables: vec![],
         findings: vec![],
     }))
+}
+
+/// Every feature against the baseline's range, most significant first.
+fn baseline_section(b: &crate::baseline::BaselineComparison) -> Section {
+    let headers = [
+        "feature",
+        "here, dB",
+        "baseline range, dB",
+        "baseline mean, dB",
+        "where",
+        "prediction sd, dB",
+        "t",
+        "p (corrected)",
+        "",
+    ]
+    .map(String::from)
+    .to_vec();
+    let mut order: Vec<usize> = (0..b.features.len()).collect();
+    order.sort_by(|&i, &j| {
+        b.features[i]
+            .corrected_p_value
+            .total_cmp(&b.features[j].corrected_p_value)
+            .then(b.features[j].t.abs().total_cmp(&b.features[i].t.abs()))
+            .then(i.cmp(&j))
+    });
+    let rows = order
+        .iter()
+        .map(|&i| {
+            let f = &b.features[i];
+            let place = if f.value_db > f.baseline_max_db {
+                format!("{:.1} dB above", f.value_db - f.baseline_max_db)
+            } else if f.value_db < f.baseline_min_db {
+                format!("{:.1} dB below", f.baseline_min_db - f.value_db)
+            } else {
+                "inside".to_string()
+            };
+            vec![
+                f.description.clone(),
+                format!("{:.1}", f.value_db),
+                format!("{:.1} to {:.1}", f.baseline_min_db, f.baseline_max_db),
+                format!("{:.1}", f.baseline_mean_db),
+                place,
+                format!("{:.2}", f.prediction_sd_db),
+                format!("{:.2}", f.t),
+                format!("{:.2e}", f.corrected_p_value),
+                if f.significant { "CHANGED" } else { "" }.to_string(),
+            ]
+        })
+        .collect();
+    let plural = |n: usize| if n == 1 { "" } else { "s" };
+    Section {
+        title: "Against the machine's healthy baseline".into(),
+        intro: Some(format!(
+            "Each feature is the mean over this recording's {} windows ({} samples each); the range is that of the baseline's {} windows from {} healthy recording{}. Test: {}. {}",
+            b.windows,
+            b.window_samples,
+            b.baseline_windows,
+            b.baseline_recordings,
+            plural(b.baseline_recordings),
+            b.method,
+            b.reason
+        )),
+        figures: vec![],
+        tables: vec![Table {
+            caption: format!(
+                "{} features, false-alarm rate {} per recording",
+                b.features.len(),
+                b.alpha
+            ),
+            headers,
+            rows,
+        }],
+        findings: vec![],
+    }
 }
 
 fn indicator_section(t: &IndicatorTable) -> Section {
