@@ -4,12 +4,16 @@
 //! round-trip floats), and a ~30 MB plain CSV of three columns with six
 //! decimals like a DAQ export.
 //!
-//! The structured formats (MAT v5, LVM, UFF 58) are the same 50 s
-//! recording laid out as each format's writer does (built here by hand, so
-//! the bench needs no Python). Run: `cargo bench --bench import -- --warm-up-time 1 --measurement-time 3`
+//! The structured formats (MAT v5, LVM, UFF 58, TDMS plain and
+//! interleaved) are the same 50 s recording laid out as each format's
+//! writer does (built here by hand, so the bench needs no Python). The
+//! streamed path (`import_path` on a plain CSV file, page cache warm) is
+//! measured on the 30 MB file. Run: `cargo bench --bench import -- --warm-up-time 1 --measurement-time 3`
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
-use gearfault::recording::{import_bytes, write_path, Channel, ImportOptions, Recording};
+use gearfault::recording::{
+    import_bytes, import_path, write_path, Channel, ImportOptions, Recording,
+};
 use rand::{Rng, SeedableRng};
 use std::hint::black_box;
 use std::path::Path;
@@ -75,6 +79,58 @@ fn headerless_time_csv() -> Vec<u8> {
         let _ = writeln!(s, "{t:+.9E}, {a:+.6E}, {b:+.6E}, {c:+.6E}");
     }
     s.into_bytes()
+}
+
+/// A TDMS file of `rec` in one segment, following NI's layout: a group
+/// `g` and one f64 channel per axis with `wf_increment`, the raw data
+/// channel after channel or interleaved value by value.
+fn tdms_file(rec: &Recording, interleaved: bool) -> Vec<u8> {
+    fn string(out: &mut Vec<u8>, s: &str) {
+        out.extend_from_slice(&(s.len() as u32).to_le_bytes());
+        out.extend_from_slice(s.as_bytes());
+    }
+    const F64_CODE: u32 = 10;
+    let n = rec.len_samples();
+    let mut meta = Vec::new();
+    meta.extend_from_slice(&(rec.channels.len() as u32 + 1).to_le_bytes());
+    string(&mut meta, "/'g'");
+    meta.extend_from_slice(&u32::MAX.to_le_bytes());
+    meta.extend_from_slice(&0u32.to_le_bytes());
+    for c in &rec.channels {
+        string(&mut meta, &format!("/'g'/'{}'", c.name));
+        meta.extend_from_slice(&20u32.to_le_bytes());
+        meta.extend_from_slice(&F64_CODE.to_le_bytes());
+        meta.extend_from_slice(&1u32.to_le_bytes());
+        meta.extend_from_slice(&(n as u64).to_le_bytes());
+        meta.extend_from_slice(&1u32.to_le_bytes());
+        string(&mut meta, "wf_increment");
+        meta.extend_from_slice(&F64_CODE.to_le_bytes());
+        meta.extend_from_slice(&(1.0 / rec.sample_rate_hz).to_le_bytes());
+    }
+    let mut raw = Vec::with_capacity(n * rec.channels.len() * 8);
+    if interleaved {
+        for i in 0..n {
+            for c in &rec.channels {
+                raw.extend_from_slice(&c.samples[i].to_le_bytes());
+            }
+        }
+    } else {
+        for c in &rec.channels {
+            for v in &c.samples {
+                raw.extend_from_slice(&v.to_le_bytes());
+            }
+        }
+    }
+    // ToC: metadata, new object list, raw data (+ interleaved).
+    let toc: u32 = (1 << 1) | (1 << 2) | (1 << 3) | if interleaved { 1 << 5 } else { 0 };
+    let mut out = b"TDSm".to_vec();
+    out.extend_from_slice(&toc.to_le_bytes());
+    out.extend_from_slice(&4713u32.to_le_bytes());
+    out.extend_from_slice(&((meta.len() + raw.len()) as u64).to_le_bytes());
+    out.extend_from_slice(&(meta.len() as u64).to_le_bytes());
+    out.extend_from_slice(&meta);
+    out.extend_from_slice(&raw);
+    out
 }
 
 /// Appends one MAT v5 miMATRIX element holding a real double array
@@ -183,6 +239,8 @@ fn bench(c: &mut Criterion) {
     let mat = mat_file(&rec);
     let lvm = lvm_file(&rec);
     let uff = uff_file(&rec);
+    let tdms = tdms_file(&rec, false);
+    let tdms_interleaved = tdms_file(&rec, true);
     let opts = ImportOptions::default();
     let mut g = c.benchmark_group("import");
     g.sample_size(10);
@@ -199,12 +257,26 @@ fn bench(c: &mut Criterion) {
         ("mat_v5_50s_512hz_triaxial", "b.mat", &mat),
         ("lvm_50s_512hz_triaxial", "b.lvm", &lvm),
         ("uff58_50s_512hz_triaxial", "b.uff", &uff),
+        ("tdms_50s_512hz_triaxial", "b.tdms", &tdms),
+        (
+            "tdms_interleaved_50s_512hz_triaxial",
+            "b.tdms",
+            &tdms_interleaved,
+        ),
     ] {
         g.throughput(Throughput::Bytes(bytes.len() as u64));
         g.bench_function(label, |b| {
             b.iter(|| import_bytes(Path::new(name), black_box(bytes), &opts).unwrap())
         });
     }
+    // The streamed path: a plain CSV file read block by block.
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("l.csv");
+    std::fs::write(&file, &large).unwrap();
+    g.throughput(Throughput::Bytes(large.len() as u64));
+    g.bench_function("csv_30mb_3col_streamed_from_file", |b| {
+        b.iter(|| import_path(black_box(&file), &opts).unwrap())
+    });
     g.finish();
     cpu_time_report(&[
         ("csv_50s_512hz_triaxial", "b.csv", &csv),
@@ -215,7 +287,17 @@ fn bench(c: &mut Criterion) {
         ("mat_v5_50s", "b.mat", &mat),
         ("lvm_50s", "b.lvm", &lvm),
         ("uff58_50s", "b.uff", &uff),
+        ("tdms_50s", "b.tdms", &tdms),
+        ("tdms_interleaved_50s", "b.tdms", &tdms_interleaved),
     ]);
+    let Some(start) = thread_cpu_ns() else { return };
+    black_box(import_path(&file, &opts).unwrap());
+    let cpu_s = (thread_cpu_ns().unwrap_or(start) - start) as f64 * 1e-9;
+    println!(
+        "cpu-time csv_30mb_3col_streamed_from_file: {:.2} ms per import, {:.0} MB/s per CPU-second",
+        cpu_s * 1e3,
+        large.len() as f64 / cpu_s / 1e6
+    );
 }
 
 /// This thread's time on a CPU, ns (Linux `/proc/thread-self/schedstat`).

@@ -1,7 +1,9 @@
 //! Atomic output files: write to a temporary file beside the target, then
 //! rename, so a failed run never leaves a half-written file and never
-//! touches an existing one.
+//! touches an existing one. Plain CSV tables with a JSON metadata file
+//! beside them ([`write_csv_table`]) for what gearfault writes.
 
+use serde::Serialize;
 use std::io::{BufWriter, Write};
 use std::path::Path;
 
@@ -48,6 +50,140 @@ where
     tmp.persist(path)
         .map_err(|e| fail(format!("cannot rename into place: {}", e.error)))?;
     Ok(())
+}
+
+/// Appended to a CSV output's file name to name its JSON metadata file
+/// (`out.csv` -> `out.csv.meta.json`): what a plain table cannot carry.
+pub const META_SUFFIX: &str = ".meta.json";
+/// Schema of the metadata file.
+pub const OUTPUT_META_SCHEMA: &str = "gearfault.output/1";
+
+/// One column of a CSV output.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ColumnMeta {
+    /// Column name as in the header, without the unit.
+    pub name: String,
+    /// Unit of the values (also in the header as `name [unit]`).
+    pub unit: Option<String>,
+}
+
+/// The JSON metadata written beside a CSV output ([`META_SUFFIX`]).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct OutputMeta {
+    /// [`OUTPUT_META_SCHEMA`].
+    pub schema: &'static str,
+    /// The CSV file's name.
+    pub file: String,
+    /// What the rows are: `"recording"` (one row per sample) or a spectrum
+    /// kind (`"amplitude spectrum"`, ...; one row per frequency bin).
+    pub kind: String,
+    /// Sampling rate of a recording, Hz.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sample_rate_hz: Option<f64>,
+    /// Bin spacing of a spectrum, Hz.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub freq_step_hz: Option<f64>,
+    /// Data rows (the header excluded).
+    pub rows: usize,
+    /// The columns, the index column (time or frequency) first.
+    pub columns: Vec<ColumnMeta>,
+    /// Where the data came from.
+    pub source: String,
+    /// Key/value metadata of the input, in order.
+    pub metadata: Vec<(String, String)>,
+}
+
+/// The metadata file of a CSV output: `path` with [`META_SUFFIX`] appended.
+pub fn meta_path(path: &Path) -> std::path::PathBuf {
+    let mut name = path.as_os_str().to_os_string();
+    name.push(META_SUFFIX);
+    name.into()
+}
+
+/// A header cell `name [unit]`, quoted when needed (RFC 4180).
+fn header_cell(c: &ColumnMeta) -> String {
+    let text = match &c.unit {
+        Some(u) if !u.is_empty() => format!("{} [{u}]", c.name),
+        _ => c.name.clone(),
+    };
+    let text: String = text
+        .chars()
+        .map(|ch| if ch == '\n' || ch == '\r' { ' ' } else { ch })
+        .collect();
+    if text.contains([',', '"']) || text.trim() != text || text.is_empty() {
+        format!("\"{}\"", text.replace('"', "\"\""))
+    } else {
+        text
+    }
+}
+
+/// Writes a plain CSV table that `pandas.read_csv(path)` reads with its
+/// defaults (and `numpy.loadtxt(path, delimiter=",", skiprows=1)`): one
+/// header row (`name [unit]` cells), then one row per index value, comma
+/// delimited, numbers in shortest round-trip notation, no comment or units
+/// lines. Column 0 is `index(k)` (time or frequency); the other columns
+/// are `columns`. The metadata goes to [`meta_path`] as JSON. Both files
+/// are written atomically, the metadata first.
+///
+/// # Errors
+/// [`crate::Error::Output`] naming the file; non-finite values and
+/// columns of unequal length are refused before anything is written.
+pub fn write_csv_table(
+    path: &Path,
+    index: &dyn Fn(usize) -> f64,
+    columns: &[&[f64]],
+    meta: &OutputMeta,
+) -> Result<(), crate::Error> {
+    let fail = |message: String| crate::Error::Output {
+        path: path.to_path_buf(),
+        message,
+    };
+    let rows = meta.rows;
+    if meta.columns.len() != columns.len() + 1 {
+        return Err(fail(format!(
+            "{} column names for {} columns plus the index",
+            meta.columns.len(),
+            columns.len()
+        )));
+    }
+    for (k, c) in columns.iter().enumerate() {
+        if c.len() != rows {
+            return Err(fail(format!(
+                "column {} has {} rows, expected {rows}",
+                meta.columns[k + 1].name,
+                c.len()
+            )));
+        }
+        if let Some(i) = c.iter().position(|v| !v.is_finite()) {
+            return Err(fail(format!(
+                "column {} row {i} is {}: expected finite values",
+                meta.columns[k + 1].name,
+                c[i]
+            )));
+        }
+    }
+    let json = serde_json::to_string_pretty(meta).map_err(|e| fail(e.to_string()))?;
+    write_atomically(&meta_path(path), |w| {
+        w.write_all(json.as_bytes())?;
+        w.write_all(b"\n")
+    })?;
+    write_atomically(path, |w| {
+        let header: Vec<String> = meta.columns.iter().map(header_cell).collect();
+        w.write_all(header.join(",").as_bytes())?;
+        w.write_all(b"\n")?;
+        let mut line = String::new();
+        for k in 0..rows {
+            line.clear();
+            crate::recording::csv::format_f64(index(k), &mut line);
+            for c in columns {
+                line.push(',');
+                crate::recording::csv::format_f64(c[k], &mut line);
+            }
+            line.push('\n');
+            w.write_all(line.as_bytes())?;
+        }
+        Ok(())
+    })
 }
 
 /// Temporary files are created 0600; a finished output gets the mode an

@@ -342,19 +342,32 @@ fn recording_dict<'py>(py: Python<'py>, rec: Recording) -> PyResult<Bound<'py, P
 
 /// Reads a recording file as `gearfault info` / the importers do.
 #[pyfunction]
-#[pyo3(signature = (path, sample_rate_hz=None, channels=None, scale=None))]
+#[pyo3(signature = (path, sample_rate_hz=None, channels=None, scale=None, unit=None, var=None, group=None, start_s=None, duration_s=None))]
+#[allow(clippy::too_many_arguments)]
 fn read<'py>(
     py: Python<'py>,
     path: PathBuf,
     sample_rate_hz: Option<f64>,
     channels: Option<Vec<String>>,
     scale: Option<f64>,
+    unit: Option<String>,
+    var: Option<String>,
+    group: Option<String>,
+    start_s: Option<f64>,
+    duration_s: Option<f64>,
 ) -> PyResult<Bound<'py, PyDict>> {
+    // `scale` multiplies every sample (for WAV: the physical value of
+    // digital full scale, as before), as the CLI's --scale does.
     let options = ImportOptions {
         sample_rate_hz,
         channels: channels.unwrap_or_default(),
-        wav_full_scale: scale,
-        var: None,
+        wav_full_scale: None,
+        var,
+        group,
+        scale,
+        unit,
+        start_s,
+        duration_s,
     };
     let imported = detached(py, move || {
         Ok(crate::recording::import_path(&path, &options).map_err(Error::from)?)

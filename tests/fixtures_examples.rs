@@ -125,7 +125,7 @@ fn flags_win_over_the_sidecar() {
         sample_rate_hz: Some(200.0),
         channels: vec!["z".into()],
         wav_full_scale: Some(2.0),
-        var: None,
+        ..ImportOptions::default()
     };
     assert_eq!(s.import_options(&flags), flags);
 }

@@ -25,13 +25,20 @@ fn info_prints_what_was_read() {
     );
     assert!(stdout.contains("samples:     4"), "{stdout}");
     assert!(stdout.contains("duration:    1.000000 s"), "{stdout}");
-    // x: 1,3,1,3 -> min 1, max 3, mean 2, rms sqrt(5).
+    // x: 1,3,1,3 g -> in m/s^2 (x 9.80665): min 1 g, max 3 g, mean 2 g,
+    // rms sqrt(5) g, printed to 7 significant digits.
     let x = stdout.lines().find(|l| l.starts_with("x ")).unwrap();
     let cols: Vec<&str> = x.split_whitespace().collect();
-    assert_eq!(cols[1], "g");
+    assert_eq!(cols[1], "m/s^2");
     let nums: Vec<f64> = cols[2..].iter().map(|c| c.parse().unwrap()).collect();
-    assert_eq!(nums[..3], [1.0, 3.0, 2.0]);
-    assert!((nums[3] - 5f64.sqrt()).abs() < 1e-6);
+    let g = gearfault::recording::units::STANDARD_GRAVITY_M_PER_S2;
+    for (got, want_g) in nums.iter().zip([1.0, 3.0, 2.0, 5f64.sqrt()]) {
+        assert!((got - want_g * g).abs() <= 1e-6 * want_g * g, "{x}");
+    }
+    assert!(
+        stdout.contains("unit conversion: x: g -> m/s^2 (x 9.80665)"),
+        "{stdout}"
+    );
 }
 
 #[test]

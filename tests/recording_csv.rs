@@ -67,8 +67,10 @@ fn tab_with_units_row_and_time_column() {
     assert!((r.recording.sample_rate_hz - 1000.0).abs() < 1e-9);
     assert_eq!(r.recording.channels.len(), 2, "time is not a channel");
     assert_eq!(r.recording.channels[0].unit.as_deref(), Some("m/s^2"));
-    assert_eq!(r.recording.channels[1].unit.as_deref(), Some("g"));
-    assert_eq!(samples(&r, 1), [2.0, 4.0, 6.0]);
+    // g is read and converted to SI (x 9.80665 m/s^2 per g).
+    assert_eq!(r.recording.channels[1].unit.as_deref(), Some("m/s^2"));
+    let g = gearfault::recording::units::STANDARD_GRAVITY_M_PER_S2;
+    assert_eq!(samples(&r, 1), [2.0 * g, 4.0 * g, 6.0 * g]);
 }
 
 #[test]
@@ -78,7 +80,13 @@ fn units_in_header_names_and_time_in_ms() {
     assert!((r.recording.sample_rate_hz - 500.0).abs() < 1e-9);
     assert_eq!(r.recording.channels[0].name, "acc x");
     assert_eq!(r.recording.channels[0].unit.as_deref(), Some("m/s^2"));
-    assert_eq!(r.recording.channels[1].unit.as_deref(), Some("g"));
+    // (g) read, converted to SI.
+    assert_eq!(r.recording.channels[1].unit.as_deref(), Some("m/s^2"));
+    assert!(r
+        .recording
+        .metadata
+        .iter()
+        .any(|(k, v)| k == "unit conversion" && v == "acc y: g -> m/s^2 (x 9.80665)"));
 }
 
 #[test]

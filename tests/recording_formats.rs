@@ -31,7 +31,21 @@ fn import(name: &str, options: &ImportOptions) -> Result<Imported, RecordingErro
 }
 
 fn assert_samples(r: &Imported, stem: &str) {
-    let want = expected(stem);
+    assert_samples_in(r, stem, &[]);
+}
+
+/// As [`assert_samples`] for a file whose channels are in `file_units`:
+/// the importer converts them to SI (`units::to_si`), so the expected
+/// values are the tool's times that factor.
+fn assert_samples_in(r: &Imported, stem: &str, file_units: &[Option<&str>]) {
+    let mut want = expected(stem);
+    for (w, u) in want.iter_mut().zip(file_units) {
+        if let Some((_, factor)) = u.and_then(gearfault::recording::units::to_si) {
+            if factor != 1.0 {
+                w.iter_mut().for_each(|v| *v *= factor);
+            }
+        }
+    }
     assert_eq!(r.recording.channels.len(), want.len(), "{stem}: channels");
     for (c, w) in r.recording.channels.iter().zip(&want) {
         assert_eq!(&c.samples, w, "{stem}: channel {}", c.name);
@@ -201,7 +215,7 @@ fn lvm_one_segment_with_comment_column() {
     assert_eq!(r.rate_source, RateSource::FormatHeader);
     assert_eq!(channel_names(&r.recording), ["acc_x", "acc_y", "speed"]);
     assert_eq!(r.recording.channels[2].unit.as_deref(), Some("V"));
-    assert_samples(&r, "lvm_one_segment");
+    assert_samples_in(&r, "lvm_one_segment", &[Some("g"), Some("g"), Some("V")]);
     assert!(r
         .recording
         .metadata
@@ -222,7 +236,11 @@ fn lvm_two_segments_decimal_comma_multi_x() {
         "{}",
         r.format
     );
-    assert_samples(&r, "lvm_two_segments_decimal_comma");
+    assert_samples_in(
+        &r,
+        "lvm_two_segments_decimal_comma",
+        &[Some("g"), Some("g"), Some("V")],
+    );
     // Also as .txt (LVM saved under another extension) and sniffed.
     let bytes = std::fs::read(fixture("lvm_two_segments_decimal_comma.lvm")).unwrap();
     for name in ["export.txt", "<stdin>"] {
@@ -383,4 +401,194 @@ fn uff58_errors_name_the_line_or_byte() {
             Err(e) => assert!(e.to_string().starts_with("b.uff: "), "{e}"),
         }
     }
+}
+
+/// Names and `unit_string`s of a TDMS fixture's group, as nptdms read them.
+fn tdms_channels(stem: &str) -> Vec<(String, Option<String>)> {
+    std::fs::read_to_string(fixture(&format!("{stem}.channels.txt")))
+        .unwrap()
+        .lines()
+        .map(|l| {
+            let (n, u) = l.split_once('\t').unwrap();
+            (n.to_string(), (!u.is_empty()).then(|| u.to_string()))
+        })
+        .collect()
+}
+
+/// Samples compared exactly with nptdms's reading; names from the file.
+fn assert_tdms(r: &Imported, stem: &str) {
+    let chans = tdms_channels(stem);
+    let names: Vec<&str> = chans.iter().map(|c| c.0.as_str()).collect();
+    assert_eq!(channel_names(&r.recording), names, "{stem}");
+    let units: Vec<Option<&str>> = chans.iter().map(|c| c.1.as_deref()).collect();
+    assert_samples_in(r, stem, &units);
+    assert_eq!(r.recording.sample_rate_hz, 512.0, "{stem}");
+    assert_eq!(r.rate_source, RateSource::FormatHeader, "{stem}");
+}
+
+#[test]
+fn tdms_nptdms_writer_two_segments_f64_f32_scaled_i16() {
+    let r = import("tdms_group_2seg.tdms", &ImportOptions::default()).unwrap();
+    assert_tdms(&r, "tdms_group_2seg");
+    assert!(
+        r.format.contains("group vib, 3 channel(s), 2 segment(s)"),
+        "{}",
+        r.format
+    );
+    assert!(r.format.contains("wf_increment"), "{}", r.format);
+    // Root properties reach the metadata.
+    assert!(r
+        .recording
+        .metadata
+        .iter()
+        .any(|(k, v)| k == "operator" && v == "gearfault fixtures"));
+    // Channel selection by name and index within the group.
+    let opts = ImportOptions {
+        channels: vec!["speed".into(), "0".into()],
+        ..Default::default()
+    };
+    let r = import("tdms_group_2seg.tdms", &opts).unwrap();
+    assert_eq!(channel_names(&r.recording), ["speed", "acc_x"]);
+    assert_eq!(r.recording.channels[0].unit.as_deref(), Some("V"));
+    assert_eq!(
+        r.recording.channels[0].samples,
+        expected("tdms_group_2seg")[2]
+    );
+}
+
+#[test]
+fn tdms_two_groups_need_group_and_read_i32() {
+    let e = import("tdms_two_groups_i32.tdms", &ImportOptions::default()).unwrap_err();
+    let m = e.to_string();
+    assert!(
+        m.contains("2 groups hold channels") && m.contains("--group") && m.contains("fast, slow"),
+        "{m}"
+    );
+    let opts = ImportOptions {
+        group: Some("fast".into()),
+        ..Default::default()
+    };
+    let r = import("tdms_two_groups_i32.tdms", &opts).unwrap();
+    assert_tdms(&r, "tdms_two_groups_i32");
+    let opts = ImportOptions {
+        group: Some("fastest".into()),
+        ..Default::default()
+    };
+    let m = import("tdms_two_groups_i32.tdms", &opts)
+        .unwrap_err()
+        .to_string();
+    assert!(m.contains("no group \"fastest\""), "{m}");
+    // The slow group is read at its own rate (wf_increment 1/64 s).
+    let opts = ImportOptions {
+        group: Some("slow".into()),
+        ..Default::default()
+    };
+    let r = import("tdms_two_groups_i32.tdms", &opts).unwrap();
+    assert_eq!(r.recording.sample_rate_hz, 64.0);
+    assert_eq!(r.recording.len_samples(), 8);
+}
+
+#[test]
+fn tdms_interleaved_with_same_as_previous_indexes() {
+    let r = import("tdms_interleaved_hand.tdms", &ImportOptions::default()).unwrap();
+    assert_tdms(&r, "tdms_interleaved_hand");
+    assert!(
+        r.format.contains("2 segment(s), interleaved"),
+        "{}",
+        r.format
+    );
+}
+
+#[test]
+fn tdms_big_endian_and_raw_only_segment() {
+    let r = import("tdms_big_endian_hand.tdms", &ImportOptions::default()).unwrap();
+    assert_tdms(&r, "tdms_big_endian_hand");
+    // Sniffed without the extension.
+    let bytes = std::fs::read(fixture("tdms_big_endian_hand.tdms")).unwrap();
+    let r2 = import_bytes(Path::new("noext"), &bytes, &ImportOptions::default()).unwrap();
+    assert_eq!(r2.recording.channels, r.recording.channels);
+}
+
+/// Little-endian u64 at `at`.
+fn le_u64(b: &[u8], at: usize) -> u64 {
+    u64::from_le_bytes(b[at..at + 8].try_into().unwrap())
+}
+
+#[test]
+fn tdms_errors_name_the_byte_offset() {
+    let bytes = std::fs::read(fixture("tdms_group_2seg.tdms")).unwrap();
+    let err = |b: &[u8]| {
+        import_bytes(Path::new("t.tdms"), b, &ImportOptions::default())
+            .unwrap_err()
+            .to_string()
+    };
+    let second = 28 + le_u64(&bytes, 12) as usize;
+    assert_eq!(&bytes[second..second + 4], b"TDSm");
+    // Truncated inside the second segment's raw data.
+    let e = err(&bytes[..bytes.len() - 3]);
+    assert!(
+        e.starts_with("t.tdms: TDMS: byte ")
+            && e.contains(&format!("byte {}:", second + 12))
+            && e.contains("truncated file or wrong length"),
+        "{e}"
+    );
+    // A lying raw-data offset (beyond the segment).
+    let mut b = bytes.clone();
+    b[20..28].copy_from_slice(&(le_u64(&bytes, 12) + 1).to_le_bytes());
+    let e = err(&b);
+    assert!(
+        e.contains("byte 20:") && e.contains("beyond the segment"),
+        "{e}"
+    );
+    // A lying segment length that leaves a partial chunk.
+    let mut b = bytes.clone();
+    b[12..20].copy_from_slice(&(le_u64(&bytes, 12) - 8).to_le_bytes());
+    let e = err(&b);
+    assert!(e.contains("not a whole number of chunks"), "{e}");
+    // An unknown data type in the first channel's raw-data index.
+    let at = bytes.windows(7).position(|w| w == b"'acc_x'").unwrap() + 7 + 4;
+    let mut b = bytes.clone();
+    b[at..at + 4].copy_from_slice(&0x77u32.to_le_bytes());
+    let e = err(&b);
+    assert!(
+        e.contains(&format!("byte {at}:")) && e.contains("unknown data type 0x77"),
+        "{e}"
+    );
+    // An incomplete final segment (the writer crashed).
+    let mut b = bytes.clone();
+    b[second + 12..second + 20].copy_from_slice(&u64::MAX.to_le_bytes());
+    assert!(err(&b).contains("incomplete"), "{}", err(&b));
+    // Every truncation: an error naming the file, or the whole recording.
+    let whole = import_bytes(Path::new("t.tdms"), &bytes, &ImportOptions::default()).unwrap();
+    for cut in 0..bytes.len() {
+        match import_bytes(
+            Path::new("t.tdms"),
+            &bytes[..cut],
+            &ImportOptions::default(),
+        ) {
+            // Cut exactly at the second segment: a valid one-segment file
+            // (TDMS cannot tell it from a shorter recording).
+            Ok(r) if cut == second => assert_eq!(r.recording.len_samples(), 32),
+            Ok(r) => assert_eq!(r.recording, whole.recording, "cut {cut}"),
+            Err(e) => assert!(e.to_string().starts_with("t.tdms: "), "{e}"),
+        }
+    }
+}
+
+#[test]
+fn info_reads_tdms_with_group_through_the_cli() {
+    let dir = tempfile::tempdir().unwrap();
+    let f = fixture("tdms_two_groups_i32.tdms");
+    let f = f.to_str().unwrap();
+    let out = run_in(dir.path(), &["info", f]);
+    assert_exit(&out, 2, "info without --group");
+    assert!(
+        text(&out.stderr).contains("--group"),
+        "{}",
+        text(&out.stderr)
+    );
+    let out = run_in(dir.path(), &["info", f, "--group", "fast", "--json"]);
+    assert_exit(&out, 0, "info --group fast");
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["sample_rate_hz"], 512.0, "{v}");
 }

@@ -186,7 +186,8 @@ const SHEET: &str = "Sample rate\t2 kHz\r\nZeit [s]\tBeschl. [m/s²]\tKraft [N]\
 fn check_sheet(r: &Imported) {
     assert_eq!(r.recording.sample_rate_hz, 2000.0);
     assert_eq!(channel_names(&r.recording), ["Beschl.", "Kraft"]);
-    assert_eq!(r.recording.channels[0].unit.as_deref(), Some("m/s²"));
+    // m/s² is m/s^2, the SI spelling gearfault uses.
+    assert_eq!(r.recording.channels[0].unit.as_deref(), Some("m/s^2"));
     assert_eq!(r.recording.channels[0].samples, [1.5, 2.5, -1.0]);
     assert_eq!(r.recording.channels[1].samples, [-2.0, -3.0, 4.0]);
 }

@@ -1,5 +1,6 @@
 //! Round trips through `write_path` and `read_path`: CSV is bit-exact for
-//! any finite f64 (including -0, subnormals, extremes); WAV for f32 data.
+//! any finite f64 (including -0, subnormals, extremes); WAV for f32 data;
+//! units already SI come back unchanged, others come back in SI.
 
 use gearfault::recording::{
     parse_rate_entry, read_path, write_path, Channel, ImportOptions, Recording,
@@ -25,7 +26,9 @@ fn recording(
     (1usize..5, 1usize..40).prop_flat_map(move |(n_channels, n_samples)| {
         let channel = (
             "[a-z][a-z0-9_]{0,6}|[0-9]{1,3}|[A-Z][a-z]{0,3} [0-9]",
-            proptest::option::of("g|m/s\\^2|mV|V|counts|m/s²"),
+            // SI or unrecognised units: those read back unchanged (g,
+            // mV, ... are converted to SI on reading, tested below).
+            proptest::option::of("m/s\\^2|m/s|V|counts|Pa"),
             proptest::collection::vec(sample.clone(), n_samples),
         )
             .prop_map(|(name, unit, samples)| Channel {
@@ -120,4 +123,40 @@ fn refuses_to_write_what_cannot_be_read_back() {
     assert!(write_path(&dir.path().join("r.xyz"), &rec).is_err());
     rec.sample_rate_hz = 0.0;
     assert!(write_path(&path, &rec).is_err());
+}
+
+#[test]
+fn non_si_units_read_back_in_si() {
+    let g = gearfault::recording::units::STANDARD_GRAVITY_M_PER_S2;
+    let dir = tempfile::tempdir().unwrap();
+    let rec = Recording {
+        sample_rate_hz: 100.0,
+        channels: vec![
+            Channel {
+                name: "a".into(),
+                unit: Some("g".into()),
+                samples: vec![1.0, -0.5, 3.25],
+            },
+            Channel {
+                name: "v".into(),
+                unit: Some("mV".into()),
+                samples: vec![2.0, 0.0, -4.0],
+            },
+        ],
+        source: "test".into(),
+        metadata: vec![],
+    };
+    for ext in ["csv", "wav"] {
+        let path = dir.path().join(format!("r.{ext}"));
+        write_path(&path, &rec).unwrap();
+        let back = read_path(&path, &ImportOptions::default()).unwrap();
+        assert_eq!(back.channels[0].unit.as_deref(), Some("m/s^2"), "{ext}");
+        assert_eq!(back.channels[0].samples, [g, -0.5 * g, 3.25 * g], "{ext}");
+        assert_eq!(back.channels[1].unit.as_deref(), Some("V"), "{ext}");
+        assert_eq!(
+            back.channels[1].samples,
+            [2.0 * 1e-3, 0.0, -4.0 * 1e-3],
+            "{ext}"
+        );
+    }
 }

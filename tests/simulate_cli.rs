@@ -58,7 +58,18 @@ fn csv_output_equals_the_library_recording_and_info_reads_it() {
     let info = output_ok(gearfault().arg("info").arg(&out));
     let text = String::from_utf8_lossy(&info.stdout);
     assert!(text.contains("samples:     1536"), "{text}");
-    assert!(text.contains("fault_degree: 0.3"), "{text}");
+    // The metadata is in the JSON file beside the plain table.
+    let meta = std::fs::read_to_string(gearfault::output::meta_path(&out)).unwrap();
+    let meta: serde_json::Value = serde_json::from_str(&meta).unwrap();
+    assert_eq!(meta["sample_rate_hz"], 512.0);
+    assert!(
+        meta["metadata"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|kv| kv[0] == "fault_degree" && kv[1] == "0.3"),
+        "{meta}"
+    );
 }
 
 /// Same arguments, same bytes (CSV and WAV); another seed, other bytes.

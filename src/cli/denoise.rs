@@ -161,11 +161,11 @@ pub fn run(args: Args) -> Result<ExitStatus, Error> {
         sample_rate_hz: args.sample_rate,
         channels: args.channels.clone(),
         wav_full_scale: args.scale,
-        var: None,
+        ..ImportOptions::default()
     };
     let input = recording::read_path(&args.file, &options)?;
     let output = denoise::denoise_recording(&input, &config)?;
-    recording::write_path(&args.output, &output)?;
+    recording::write_output(&args.output, &output)?;
     println!(
         "denoised {} channel(s) x {} samples at {} Hz ({}) -> {}",
         output.channels.len(),

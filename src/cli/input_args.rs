@@ -8,8 +8,9 @@ use std::path::PathBuf;
 /// Recording to read and how to read it.
 #[derive(Debug, Clone, clap::Args)]
 pub struct InputArgs {
-    /// Recording: .csv .txt .tsv .dat (optionally .gz), .wav, .mat; `-` reads
-    /// standard input, its format sniffed from the content.
+    /// Recording: .csv .txt .tsv .dat (optionally .gz), .wav, .mat, .lvm,
+    /// .uff/.unv, .tdms; `-` reads standard input, its format sniffed from
+    /// the content.
     pub file: PathBuf,
     /// Sample rate, Hz, for files that carry none (overrides the preamble/WAV header).
     #[arg(long, value_name = "HZ", allow_hyphen_values = true)]
@@ -17,12 +18,28 @@ pub struct InputArgs {
     /// Channels to keep, by name or 0-based index, comma-separated.
     #[arg(long, value_name = "A,B", value_delimiter = ',')]
     pub channels: Vec<String>,
-    /// WAV only: physical value of digital full scale.
-    #[arg(long, value_name = "X", allow_hyphen_values = true)]
+    /// Multiply every sample by this factor (a sensor sensitivity, or for
+    /// WAV the physical value of digital full scale), before the SI
+    /// conversion of the unit.
+    #[arg(long, value_name = "FACTOR", allow_hyphen_values = true)]
     pub scale: Option<f64>,
+    /// Unit of channels the file gives none (g, m/s^2, mm/s, mV, V, ...);
+    /// with --scale, the unit of the scaled values. Physical units are
+    /// converted to SI (g -> m/s^2 with 9.80665 m/s^2 per g).
+    #[arg(long, value_name = "UNIT")]
+    pub unit: Option<String>,
     /// MAT only: the variable holding the samples (when there are several arrays).
     #[arg(long, value_name = "NAME")]
     pub var: Option<String>,
+    /// TDMS only: the group to read (when several groups hold channels).
+    #[arg(long, value_name = "NAME")]
+    pub group: Option<String>,
+    /// Read from this time on, s after the first sample.
+    #[arg(long, value_name = "S", allow_hyphen_values = true)]
+    pub start: Option<f64>,
+    /// Read this many seconds (from --start, or the beginning).
+    #[arg(long, value_name = "S", allow_hyphen_values = true)]
+    pub duration: Option<f64>,
 }
 
 impl InputArgs {
@@ -31,8 +48,13 @@ impl InputArgs {
         ImportOptions {
             sample_rate_hz: self.sample_rate,
             channels: self.channels.clone(),
-            wav_full_scale: self.scale,
+            wav_full_scale: None,
+            scale: self.scale,
+            unit: self.unit.clone(),
             var: self.var.clone(),
+            group: self.group.clone(),
+            start_s: self.start,
+            duration_s: self.duration,
         }
     }
 }

@@ -121,7 +121,7 @@ pub fn run(args: Args) -> Result<ExitStatus, Error> {
     }
     if let (Some(path), Some(plan)) = (&args.output, &plan) {
         let synthetic = plan.run(&model, &describe(&model))?;
-        crate::recording::write_path(path, &synthetic.recording)?;
+        crate::recording::write_output(path, &synthetic.recording)?;
         let r = &synthetic.recording;
         println!(
             "wrote {} samples x {} axes at {} Hz to {} ({}; {} steps, {} right-hand-side evaluations)",

@@ -1,9 +1,9 @@
 //! `gearfault spectrum FILE [--envelope | --welch] [--window W] [--denoise] -o OUT.csv`
 
 use crate::error::{Error, ExitStatus};
+use crate::output::{ColumnMeta, OutputMeta};
 use crate::recording::{read_path, ImportOptions, Recording};
 use crate::spectrum::{AmplitudeOptions, SpectrumPlanner, WelchOptions, Window};
-use std::io::Write;
 use std::path::PathBuf;
 
 /// Arguments of `gearfault spectrum`.
@@ -32,7 +32,8 @@ pub struct Args {
     /// Sampling rate, Hz, for files that do not carry one.
     #[arg(long)]
     pub sample_rate: Option<f64>,
-    /// Output CSV: freq_hz then one column per channel.
+    /// Output CSV: freq_hz then one `name [unit]` column per channel (a
+    /// plain table pandas reads), metadata in OUT.csv.meta.json.
     #[arg(short = 'o', long = "output")]
     pub output: PathBuf,
 }
@@ -64,8 +65,7 @@ pub fn run(args: Args) -> Result<ExitStatus, Error> {
         &ImportOptions {
             sample_rate_hz: args.sample_rate,
             channels: args.channels.clone(),
-            wav_full_scale: None,
-            var: None,
+            ..ImportOptions::default()
         },
     )?;
     let rec = denoise_if(rec, args.denoise)?;
@@ -96,30 +96,45 @@ pub fn run(args: Args) -> Result<ExitStatus, Error> {
         step_hz = s.freq_step_hz;
         columns.push(s.values);
     }
-    let names: Vec<&str> = rec.channels.iter().map(|c| c.name.as_str()).collect();
-    crate::output::write_atomically(&args.output, |w| write_csv(w, step_hz, &names, &columns))?;
+    let (kind, unit_of): (&str, fn(&str) -> String) = if args.welch {
+        ("welch power spectral density", |u| format!("({u})^2/Hz"))
+    } else if args.envelope {
+        ("envelope amplitude spectrum", |u| u.to_string())
+    } else {
+        ("amplitude spectrum", |u| u.to_string())
+    };
+    let mut meta_columns = vec![ColumnMeta {
+        name: "freq_hz".into(),
+        unit: None,
+    }];
+    meta_columns.extend(rec.channels.iter().map(|c| ColumnMeta {
+        name: c.name.clone(),
+        unit: c.unit.as_deref().map(unit_of),
+    }));
+    let mut metadata = rec.metadata.clone();
+    metadata.push(("window".into(), format!("{:?}", args.window).to_lowercase()));
+    if args.welch {
+        metadata.push(("nperseg".into(), args.nperseg.to_string()));
+    }
+    if args.denoise {
+        metadata.push(("denoised".into(), "crate::denoise defaults".into()));
+    }
+    let meta = OutputMeta {
+        schema: crate::output::OUTPUT_META_SCHEMA,
+        file: args
+            .output
+            .file_name()
+            .map(|f| f.to_string_lossy().into_owned())
+            .unwrap_or_default(),
+        kind: kind.into(),
+        sample_rate_hz: None,
+        freq_step_hz: Some(step_hz),
+        rows: columns.first().map_or(0, Vec::len),
+        columns: meta_columns,
+        source: rec.source.clone(),
+        metadata,
+    };
+    let data: Vec<&[f64]> = columns.iter().map(Vec::as_slice).collect();
+    crate::output::write_csv_table(&args.output, &|k| k as f64 * step_hz, &data, &meta)?;
     Ok(ExitStatus::Pass)
-}
-
-/// Writes `freq_hz,<names...>` then one row per bin (shortest round-trip floats).
-fn write_csv(
-    w: &mut dyn Write,
-    step_hz: f64,
-    names: &[&str],
-    columns: &[Vec<f64>],
-) -> std::io::Result<()> {
-    write!(w, "freq_hz")?;
-    for n in names {
-        write!(w, ",{n}")?;
-    }
-    writeln!(w)?;
-    let rows = columns.first().map_or(0, Vec::len);
-    for k in 0..rows {
-        write!(w, "{}", k as f64 * step_hz)?;
-        for c in columns {
-            write!(w, ",{}", c[k])?;
-        }
-        writeln!(w)?;
-    }
-    Ok(())
 }

@@ -295,8 +295,7 @@ fn resolve(
                 }
                 _ => values.channels,
             },
-            wav_full_scale: None,
-            var: None,
+            ..ImportOptions::default()
         },
         input_rpm: values.input_speed_rpm,
         input_torque_n_m: values.input_torque_n_m,

@@ -391,6 +391,201 @@ pub fn read_bytes(
     options: &ImportOptions,
     gzip: bool,
 ) -> Result<Imported, RecordingError> {
+    read_impl(path, bytes, None, options, gzip)
+}
+
+/// Bytes per read when streaming a plain text file (1 MiB: large enough
+/// that the per-read cost vanishes, small beside any decoded recording).
+pub(crate) const STREAM_BLOCK_BYTES: usize = 1 << 20;
+
+/// The rest of a file being streamed: `head` (already read) is followed
+/// by what `reader` yields; `total_len` is the file's size, bytes.
+pub(crate) struct Stream<'r> {
+    pub reader: &'r mut dyn std::io::Read,
+    pub total_len: u64,
+}
+
+/// True when `head` (the first bytes of a file, ending at a line end) is
+/// plain UTF-8 text holding the preamble, header and first data row, so
+/// [`read_stream`] can read the file; else the caller reads it whole
+/// (UTF-16, CR-only line ends, a preamble longer than the head).
+pub(crate) fn streamable(head: &[u8]) -> bool {
+    if super::text::is_utf16(head) || memchr::memchr(b'\n', head).is_none() {
+        return false;
+    }
+    let body = head
+        .strip_prefix(b"\xEF\xBB\xBF".as_slice())
+        .unwrap_or(head);
+    find_start(body, false).is_ok()
+}
+
+/// Reads plain text whose first bytes `head` are in memory and whose rest
+/// comes from `stream`, so memory holds the decoded samples and one block
+/// of text (see [`streamable`]).
+///
+/// # Errors
+/// As [`read_bytes`].
+pub(crate) fn read_stream(
+    path: &Path,
+    head: &[u8],
+    stream: Stream<'_>,
+    options: &ImportOptions,
+) -> Result<Imported, RecordingError> {
+    read_impl(path, head, Some(stream), options, false)
+}
+
+/// Fills `buf` from `r` until it is full or the reader ends; the bytes read.
+fn read_full(r: &mut dyn std::io::Read, buf: &mut [u8]) -> std::io::Result<usize> {
+    let mut n = 0;
+    while n < buf.len() {
+        match r.read(&mut buf[n..]) {
+            Ok(0) => break,
+            Ok(k) => n += k,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(n)
+}
+
+/// Parses data rows, whole lines at a time, into one column per slot,
+/// with no allocation per row. `skip`/`keep` cut a window in rows.
+struct RowParser<'a> {
+    path: &'a Path,
+    names: &'a [String],
+    slot_of: &'a [Option<usize>],
+    columns: usize,
+    delimiter: Delimiter,
+    trailing: bool,
+    decimal_comma: bool,
+    first_line: usize,
+    /// Record the line of every row (for time-column errors).
+    record_lines: bool,
+    data: Vec<Vec<f64>>,
+    row_lines: Vec<u32>,
+    /// Physical line number of the next line.
+    line: usize,
+    /// Data rows passed over unparsed before the window.
+    skip: usize,
+    /// Data rows kept; `None` for all.
+    keep: Option<usize>,
+    /// Data rows met so far (skipped ones included).
+    rows_seen: usize,
+}
+
+impl RowParser<'_> {
+    fn cell_error(&self, e: CellError, k: usize, cell: &[u8]) -> RecordingError {
+        let found = String::from_utf8_lossy(trim_ascii(cell)).into_owned();
+        let (path, line, column, name) = (
+            self.path.to_path_buf(),
+            self.line,
+            k + 1,
+            self.names[k].clone(),
+        );
+        match e {
+            CellError::NotNumber => RecordingError::NotANumber {
+                path,
+                line,
+                column,
+                name,
+                found,
+            },
+            CellError::NotFinite => RecordingError::NotFinite {
+                path,
+                line,
+                column,
+                name,
+                found,
+            },
+        }
+    }
+
+    /// Parses the lines of `chunk` (whole lines; the last may lack its
+    /// line end only at the end of the file). False once the window is
+    /// full: the caller stops reading.
+    fn feed(&mut self, chunk: &[u8]) -> Result<bool, RecordingError> {
+        let mut pos = 0;
+        while pos < chunk.len() {
+            let end = memchr::memchr(b'\n', &chunk[pos..]).map_or(chunk.len(), |i| pos + i);
+            let mut row = trim_line(&chunk[pos..end]);
+            if self.trailing {
+                row = strip_trailing_delimiter(row, self.delimiter);
+            }
+            pos = end + 1;
+            if trim_ascii(row).is_empty() || is_comment(row) {
+                self.line += 1;
+                continue;
+            }
+            if self.rows_seen < self.skip {
+                self.rows_seen += 1;
+                self.line += 1;
+                continue;
+            }
+            if self.keep.is_some_and(|n| self.rows_seen - self.skip >= n) {
+                return Ok(false);
+            }
+            let mut k = 0usize;
+            match self.delimiter.byte() {
+                Some(d) => {
+                    let mut rest = row;
+                    loop {
+                        let (cell, next) = match memchr::memchr(d, rest) {
+                            Some(i) => (&rest[..i], Some(&rest[i + 1..])),
+                            None => (rest, None),
+                        };
+                        if let Some(Some(slot)) = self.slot_of.get(k) {
+                            let v = parse_cell(cell, self.decimal_comma)
+                                .map_err(|e| self.cell_error(e, k, cell))?;
+                            self.data[*slot].push(v);
+                        }
+                        k += 1;
+                        match next {
+                            Some(n) => rest = n,
+                            None => break,
+                        }
+                    }
+                }
+                None => {
+                    for cell in row.split(|&b| b == b' ' || b == b'\t') {
+                        if cell.is_empty() {
+                            continue;
+                        }
+                        if let Some(Some(slot)) = self.slot_of.get(k) {
+                            let v = parse_cell(cell, self.decimal_comma)
+                                .map_err(|e| self.cell_error(e, k, cell))?;
+                            self.data[*slot].push(v);
+                        }
+                        k += 1;
+                    }
+                }
+            }
+            if k != self.columns {
+                return Err(RecordingError::RaggedRow {
+                    path: self.path.to_path_buf(),
+                    line: self.line,
+                    expected: self.columns,
+                    found: k,
+                    first_line: self.first_line,
+                });
+            }
+            if self.record_lines {
+                self.row_lines
+                    .push(u32::try_from(self.line).unwrap_or(u32::MAX));
+            }
+            self.rows_seen += 1;
+            self.line += 1;
+        }
+        Ok(true)
+    }
+}
+
+fn read_impl(
+    path: &Path,
+    bytes: &[u8],
+    source: Option<Stream<'_>>,
+    options: &ImportOptions,
+    gzip: bool,
+) -> Result<Imported, RecordingError> {
     let p = || path.to_path_buf();
     let (normalised, encoding, cr_only) = super::text::normalise(path, bytes)?;
     let bytes: &[u8] = &normalised;
@@ -496,6 +691,9 @@ pub fn read_bytes(
     let mut metadata = Vec::new();
     let mut preamble_rate: Option<(Result<f64, String>, usize)> = None;
     let mut no_time_column = false;
+    let preamble_unit = entries
+        .iter()
+        .find_map(|(k, v, _)| meta::vertical_unit(k, v));
     for (key, value, number) in entries {
         if preamble_rate.is_none() {
             if let Some(rate) = meta::parse_rate_entry_in(&key, &value, horizontal_unit_s) {
@@ -581,98 +779,112 @@ pub fn read_bytes(
             }
         }
     }
-    let first_len = memchr::memchr(b'\n', &bytes[offset..]).map_or(bytes.len() - offset, |i| i + 1);
-    let capacity = (bytes.len() - offset) / first_len.max(1) + 1;
-    let mut data: Vec<Vec<f64>> = (0..slot_cols.len())
-        .map(|_| Vec::with_capacity(capacity))
-        .collect();
-    let mut row_lines: Vec<u32> = Vec::new();
     let decimal_comma = delimiter != Delimiter::Comma;
-
-    let cell_error = |e: CellError, line: usize, k: usize, cell: &[u8]| {
-        let found = String::from_utf8_lossy(trim_ascii(cell)).into_owned();
-        let (column, name) = (k + 1, names[k].clone());
-        match e {
-            CellError::NotNumber => RecordingError::NotANumber {
-                path: p(),
-                line,
-                column,
-                name,
-                found,
-            },
-            CellError::NotFinite => RecordingError::NotFinite {
-                path: p(),
-                line,
-                column,
-                name,
-                found,
-            },
-        }
+    // The window is cut while parsing when the rate is known before the
+    // data (flag or preamble) and no column may be time; otherwise the
+    // whole table is parsed and cut afterwards.
+    let rate_before_data = match (options.sample_rate_hz, &preamble_rate) {
+        (Some(r), _) => Some(r),
+        (None, Some((Ok(r), _))) => Some(*r),
+        _ => None,
     };
-    let ragged = |line: usize, found: usize| RecordingError::RaggedRow {
-        path: p(),
-        line,
-        expected: columns,
-        found,
+    let early_window = match rate_before_data {
+        Some(rate) if time.is_none() && !tentative_time && rate.is_finite() && rate > 0.0 => {
+            super::window::resolve(path, options.start_s, options.duration_s, rate)?
+                .map(|w| (w, rate))
+        }
+        _ => None,
+    };
+    // Rows to expect: the bytes after the first data row over its length.
+    let total_len = source.as_ref().map_or(bytes.len() as u64, |s| s.total_len) as usize;
+    let first_len = memchr::memchr(b'\n', &bytes[offset..]).map_or(bytes.len() - offset, |i| i + 1);
+    let estimate = total_len.saturating_sub(offset) / first_len.max(1) + 1;
+    let capacity = match early_window {
+        Some((w, _)) => w
+            .len
+            .map_or(estimate.saturating_sub(w.start), |n| n.min(estimate)),
+        None => estimate,
+    };
+    let mut rows = RowParser {
+        path,
+        names: &names,
+        slot_of: &slot_of,
+        columns,
+        delimiter,
+        trailing,
+        decimal_comma,
         first_line,
+        record_lines: time.is_some() || tentative_time,
+        data: (0..slot_cols.len())
+            .map(|_| Vec::with_capacity(capacity))
+            .collect(),
+        row_lines: Vec::new(),
+        line: first_line,
+        skip: early_window.map_or(0, |(w, _)| w.start),
+        keep: early_window.and_then(|(w, _)| w.len),
+        rows_seen: 0,
     };
-
-    // The data loop: one pass, no allocation per row.
-    let mut pos = offset;
-    let mut line = first_line;
-    while pos < bytes.len() {
-        let end = memchr::memchr(b'\n', &bytes[pos..]).map_or(bytes.len(), |i| pos + i);
-        let mut row = trim_line(&bytes[pos..end]);
-        if trailing {
-            row = strip_trailing_delimiter(row, delimiter);
-        }
-        pos = end + 1;
-        if trim_ascii(row).is_empty() || is_comment(row) {
-            line += 1;
-            continue;
-        }
-        let mut k = 0usize;
-        match delimiter.byte() {
-            Some(d) => {
-                let mut rest = row;
-                loop {
-                    let (cell, next) = match memchr::memchr(d, rest) {
-                        Some(i) => (&rest[..i], Some(&rest[i + 1..])),
-                        None => (rest, None),
-                    };
-                    if let Some(Some(slot)) = slot_of.get(k) {
-                        let v = parse_cell(cell, decimal_comma)
-                            .map_err(|e| cell_error(e, line, k, cell))?;
-                        data[*slot].push(v);
-                    }
-                    k += 1;
-                    match next {
-                        Some(n) => rest = n,
-                        None => break,
-                    }
+    // False once the window is full (reading stops there).
+    let mut open = rows.feed(&bytes[offset..])?;
+    if let Some(src) = source {
+        let reader = src.reader;
+        // Stream the rest in blocks of whole lines.
+        let mut buf: Vec<u8> = Vec::with_capacity(STREAM_BLOCK_BYTES);
+        let mut eof = false;
+        while open && !eof {
+            let filled = buf.len();
+            buf.resize(
+                filled.max(STREAM_BLOCK_BYTES / 2) + STREAM_BLOCK_BYTES / 2,
+                0,
+            );
+            let n = read_full(&mut *reader, &mut buf[filled..])
+                .map_err(|source| RecordingError::Io { path: p(), source })?;
+            buf.truncate(filled + n);
+            eof = n == 0;
+            let cut = if eof {
+                buf.len()
+            } else {
+                match memchr::memrchr(b'\n', &buf) {
+                    Some(i) => i + 1,
+                    None => continue, // one long line: read more
                 }
-            }
-            None => {
-                for cell in row.split(|&b| b == b' ' || b == b'\t') {
-                    if cell.is_empty() {
-                        continue;
-                    }
-                    if let Some(Some(slot)) = slot_of.get(k) {
-                        let v = parse_cell(cell, decimal_comma)
-                            .map_err(|e| cell_error(e, line, k, cell))?;
-                        data[*slot].push(v);
-                    }
-                    k += 1;
-                }
-            }
+            };
+            open = rows.feed(&buf[..cut])?;
+            buf.drain(..cut);
         }
-        if k != columns {
-            return Err(ragged(line, k));
+    }
+    let windowed = early_window.map(|(w, rate)| (w, rate, rows.rows_seen));
+    let RowParser {
+        mut data,
+        row_lines,
+        ..
+    } = rows;
+    if let Some((w, rate, seen)) = windowed {
+        // Stopped early: the window is full and the file goes on. At the
+        // end of the file: the window must lie within the rows seen.
+        let r = match (open, w.len) {
+            (false, Some(n)) => w.start..w.start + n,
+            _ => super::window::range(path, w, seen, rate)?,
+        };
+        let (k, v) = super::window::note(&r, seen, rate);
+        metadata.push(if !open {
+            (
+                k,
+                format!(
+                    "samples {}..{} ({} s to {} s), reading stopped at the window's end; time 0 of the recording is sample {}",
+                    r.start,
+                    r.end,
+                    r.start as f64 / rate,
+                    r.end as f64 / rate,
+                    r.start
+                ),
+            )
+        } else {
+            (k, v)
+        });
+        for d in &mut data {
+            d.shrink_to_fit();
         }
-        if time.is_some() || tentative_time {
-            row_lines.push(u32::try_from(line).unwrap_or(u32::MAX));
-        }
-        line += 1;
     }
 
     // A headerless first column rising with a constant step is time.
@@ -798,7 +1010,7 @@ pub fn read_bytes(
             };
             Channel {
                 name: names[k].clone(),
-                unit: units[k].clone(),
+                unit: units[k].clone().or_else(|| preamble_unit.clone()),
                 samples,
             }
         })
@@ -836,7 +1048,7 @@ pub fn read_bytes(
         format.push_str(", gzip");
     }
     format.push(')');
-    Ok(Imported {
+    let mut imported = Imported {
         recording: Recording {
             sample_rate_hz,
             channels,
@@ -845,7 +1057,11 @@ pub fn read_bytes(
         },
         format,
         rate_source,
-    })
+    };
+    if early_window.is_none() {
+        super::window::apply(path, &mut imported, options.start_s, options.duration_s)?;
+    }
+    Ok(imported)
 }
 
 /// What the first column of a headerless table is.

@@ -85,6 +85,30 @@ pub(crate) fn is_data_marker(line: &[u8]) -> bool {
     DATA_MARKERS.contains(&t.as_str())
 }
 
+/// Keys (normalised as [`RATE_KEYS`]) stating the unit of the samples, for
+/// every channel without one of its own ("VERTUNITS", "G").
+const VERTICAL_UNIT_KEYS: &[&str] = &[
+    "vertunits",
+    "vert units",
+    "vertical units",
+    "vertical unit",
+    "y unit",
+    "y units",
+    "y unit label",
+    "yunits",
+    "unit",
+    "units",
+];
+
+/// If `key: value` names the unit of the samples, that unit.
+pub(crate) fn vertical_unit(key: &str, value: &str) -> Option<String> {
+    let v = value.trim().trim_matches('"').trim();
+    (VERTICAL_UNIT_KEYS.contains(&normalise_key(key).as_str())
+        && !v.is_empty()
+        && looks_like_unit(v))
+    .then(|| v.to_string())
+}
+
 /// If `key: value` names the unit of the time axis, the multiplier to s.
 pub(crate) fn horizontal_unit_s(key: &str, value: &str) -> Option<f64> {
     HORIZONTAL_UNIT_KEYS

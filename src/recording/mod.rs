@@ -28,9 +28,12 @@ pub mod lvm;
 pub mod mat;
 mod meta;
 pub mod sidecar;
+pub mod tdms;
 mod text;
 pub mod uff;
+pub mod units;
 pub mod wav;
+mod window;
 
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -95,6 +98,19 @@ pub struct ImportOptions {
     /// MAT only: the variable holding the samples (`--var`); needed when
     /// the file holds more than one numeric array.
     pub var: Option<String>,
+    /// TDMS only: the group whose channels are read (`--group`); needed
+    /// when more than one group holds channels.
+    pub group: Option<String>,
+    /// Factor every sample is multiplied by (`--scale`: a sensor
+    /// sensitivity or calibration), before the SI conversion; see [`units`].
+    pub scale: Option<f64>,
+    /// Unit of channels the file gives none (`--unit`); with `scale`, the
+    /// unit of the scaled values for every channel. See [`units`].
+    pub unit: Option<String>,
+    /// Start of the window to read, s from the first sample (`--start`).
+    pub start_s: Option<f64>,
+    /// Length of the window to read, s (`--duration`); to the end if absent.
+    pub duration_s: Option<f64>,
 }
 
 /// Where the sample rate of an imported recording came from.
@@ -151,7 +167,7 @@ pub enum RecordingError {
     Gzip { path: PathBuf, message: String },
     #[error("{}: the file is empty (expected a CSV/text table or a WAV file)", path.display())]
     Empty { path: PathBuf },
-    #[error("{}: unknown format: the extension is not .csv, .txt, .tsv, .dat (optionally .gz) or .wav and the content is neither text nor RIFF/WAVE", path.display())]
+    #[error("{}: unknown format: the extension is not one gearfault reads (.csv .txt .tsv .dat, optionally .gz; .wav .mat .lvm .uff .unv .tdms) and the content is none of text, WAV, MAT, LVM, UFF or TDMS", path.display())]
     UnknownFormat { path: PathBuf },
     #[error("{}: no data rows{}: expected at least one row of numbers", path.display(), match last_line { Some(l) => format!(" after line {l}"), None => String::new() })]
     NoData {
@@ -221,7 +237,7 @@ pub enum RecordingError {
     },
     #[error("{}: no data channels (only a time column)", path.display())]
     NoChannels { path: PathBuf },
-    #[error("{}: invalid --scale {found}: expected a finite, non-zero full-scale value", path.display())]
+    #[error("{}: invalid --scale {found}: expected a finite, non-zero factor", path.display())]
     InvalidScale { path: PathBuf, found: f64 },
     #[error("{}: corrupt or unsupported WAV: {message}", path.display())]
     WavFormat { path: PathBuf, message: String },
@@ -264,6 +280,16 @@ pub enum RecordingError {
         line: usize,
         message: String,
     },
+    /// `--start`/`--duration` invalid or outside the recording.
+    #[error("{}: {message}", path.display())]
+    InvalidWindow { path: PathBuf, message: String },
+    /// A TDMS group that is absent, or none given when several hold channels.
+    #[error("{}: {}: expected --group with one of {}", path.display(), match requested { Some(g) => format!("no group {g:?}"), None => format!("{} groups hold channels", available.len()) }, available.join(", "))]
+    UnknownGroup {
+        path: PathBuf,
+        requested: Option<String>,
+        available: Vec<String>,
+    },
     /// A recognised format gearfault does not read, with how to convert it.
     #[error("{}: {format} is not supported: {advice}", path.display())]
     Unsupported {
@@ -281,6 +307,7 @@ enum Kind {
     Mat,
     Lvm,
     Uff,
+    Tdms,
 }
 
 /// Chooses the importer from the extension (after stripping `.gz`).
@@ -300,6 +327,7 @@ fn kind_from_extension(path: &Path) -> (Option<Kind>, bool) {
         Some("mat") => Some(Kind::Mat),
         Some("lvm") => Some(Kind::Lvm),
         Some("uff" | "unv") => Some(Kind::Uff),
+        Some("tdms" | "tdms_index") => Some(Kind::Tdms),
         _ => None,
     };
     (kind, gz)
@@ -355,12 +383,53 @@ pub fn import_path(path: &Path, options: &ImportOptions) -> Result<Imported, Rec
             })?;
         return import_bytes(name, &raw, options);
     }
-    let raw = std::fs::read(path).map_err(|source| RecordingError::Io {
+    let io = |source| RecordingError::Io {
         path: path.to_path_buf(),
         source,
-    })?;
+    };
+    if let (Some(Kind::Text), false) = kind_from_extension(path) {
+        // Plain text streams: the head is parsed for the layout, the rest
+        // read block by block (memory: the decoded samples kept + a block).
+        use std::io::Read;
+        units::check_scale(path, options)?;
+        let mut file = std::fs::File::open(path).map_err(io)?;
+        let total_len = file.metadata().map_err(io)?.len();
+        let mut head = Vec::with_capacity(STREAM_HEAD_BYTES);
+        (&mut file)
+            .take(STREAM_HEAD_BYTES as u64)
+            .read_to_end(&mut head)
+            .map_err(io)?;
+        let cut = if head.len() < STREAM_HEAD_BYTES {
+            head.len()
+        } else {
+            memchr::memrchr(b'\n', &head).map_or(0, |i| i + 1)
+        };
+        let plain = !head.starts_with(&GZIP_MAGIC) && !lvm::looks_like_lvm(&head);
+        if plain && cut > 0 && csv::streamable(&head[..cut]) {
+            let mut reader = std::io::Read::chain(&head[cut..], &mut file);
+            let mut imported = csv::read_stream(
+                path,
+                &head[..cut],
+                csv::Stream {
+                    reader: &mut reader,
+                    total_len,
+                },
+                options,
+            )?;
+            units::apply(path, &mut imported, options)?;
+            return Ok(imported);
+        }
+        file.read_to_end(&mut head).map_err(io)?;
+        return import_bytes(path, &head, options);
+    }
+    let raw = std::fs::read(path).map_err(io)?;
     import_bytes(path, &raw, options)
 }
+
+/// Bytes of a text file read before streaming the rest: enough for any
+/// preamble and header seen in exports (a few KiB), so a longer one falls
+/// back to reading the file whole.
+const STREAM_HEAD_BYTES: usize = 1 << 20;
 
 /// Imports a recording from bytes already in memory; `path` names it in
 /// errors and chooses the importer by extension as [`read_path`] does.
@@ -377,6 +446,7 @@ pub fn import_bytes(
             path: path.to_path_buf(),
         });
     }
+    units::check_scale(path, options)?;
     let (kind, gz_ext) = kind_from_extension(path);
     let gz = gz_ext || raw.starts_with(&GZIP_MAGIC);
     let decompressed;
@@ -392,6 +462,7 @@ pub fn import_bytes(
         None if mat::looks_like_mat(bytes) => Kind::Mat,
         None if lvm::looks_like_lvm(bytes) => Kind::Lvm,
         None if uff::looks_like_uff(bytes) => Kind::Uff,
+        None if tdms::looks_like_tdms(bytes) => Kind::Tdms,
         None if text::is_utf16(bytes) => Kind::Text,
         None if meta::looks_like_text(bytes) => Kind::Text,
         None => {
@@ -400,15 +471,24 @@ pub fn import_bytes(
             })
         }
     };
-    match kind {
+    let mut imported = match kind {
         // LVM saved as .txt/.csv is still LVM.
         Kind::Text if lvm::looks_like_lvm(bytes) => lvm::read_bytes(path, bytes, options),
-        Kind::Text => csv::read_bytes(path, bytes, options, gz),
+        // The CSV reader applies the window itself (while parsing if it can).
+        Kind::Text => {
+            let mut imported = csv::read_bytes(path, bytes, options, gz)?;
+            units::apply(path, &mut imported, options)?;
+            return Ok(imported);
+        }
         Kind::Wav => wav::read_bytes(path, bytes, options),
         Kind::Mat => mat::read_bytes(path, bytes, options),
         Kind::Lvm => lvm::read_bytes(path, bytes, options),
         Kind::Uff => uff::read_bytes(path, bytes, options),
-    }
+        Kind::Tdms => tdms::read_bytes(path, bytes, options),
+    }?;
+    window::apply(path, &mut imported, options.start_s, options.duration_s)?;
+    units::apply(path, &mut imported, options)?;
+    Ok(imported)
 }
 
 /// Checks a sample rate is finite and positive.
@@ -584,7 +664,8 @@ fn default_names(count: usize) -> Vec<String> {
 }
 
 /// Writes a recording atomically, CSV or WAV by extension, in a form
-/// [`read_path`] reads back unchanged.
+/// [`read_path`] reads back unchanged (when its units are SI or not
+/// recognised: a channel in `g` reads back in m/s^2, see [`units`]).
 ///
 /// * `.csv`, `.txt`, `.tsv`, `.dat` (optionally `.gz`): a `# key: value`
 ///   preamble starting with `sample_rate_hz`, then the other metadata (rate
@@ -659,5 +740,94 @@ pub fn write_path(path: &Path, recording: &Recording) -> Result<(), crate::Error
             "unknown extension: expected .csv, .txt, .tsv, .dat (optionally .gz) or .wav".into(),
         )
         .into()),
+    }
+}
+
+/// Writes a recording as gearfault's commands output it: `.csv`, `.txt`,
+/// `.dat` as a plain comma-delimited table (a `time_s` column, then one
+/// `name [unit]` column per channel; see [`crate::output::write_csv_table`])
+/// with the rate, units and metadata in a JSON file beside it; `.wav`,
+/// `.tsv` and compressed text as [`write_path`] does (WAV: 32-bit float).
+///
+/// The table reads back through [`read_path`] with the rate from its time
+/// column (1 / mean interval: exact to a few ulp, not bit-identical for
+/// every rate; [`write_path`] keeps a `#` preamble for that).
+///
+/// # Errors
+/// As [`write_path`].
+pub fn write_output(path: &Path, recording: &Recording) -> Result<(), crate::Error> {
+    let tsv = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("tsv"));
+    match kind_from_extension(path) {
+        (Some(Kind::Text), false) if !tsv => {
+            let n = recording.len_samples();
+            let unwritable = |message: String| RecordingError::Unwritable {
+                path: path.to_path_buf(),
+                message,
+            };
+            if let Some(c) = recording.channels.iter().find(|c| c.samples.len() != n) {
+                return Err(unwritable(format!(
+                    "channel {} has {} samples, expected {n} like the first channel",
+                    c.name,
+                    c.samples.len()
+                ))
+                .into());
+            }
+            let fs = recording.sample_rate_hz;
+            if !(fs.is_finite() && fs > 0.0) {
+                return Err(unwritable(format!(
+                    "sample rate {fs} Hz: expected a finite rate above 0"
+                ))
+                .into());
+            }
+            let mut columns = vec![crate::output::ColumnMeta {
+                name: "time_s".into(),
+                unit: None,
+            }];
+            columns.extend(
+                recording
+                    .channels
+                    .iter()
+                    .map(|c| crate::output::ColumnMeta {
+                        name: c.name.clone(),
+                        unit: c.unit.clone(),
+                    }),
+            );
+            let meta = crate::output::OutputMeta {
+                schema: crate::output::OUTPUT_META_SCHEMA,
+                file: path
+                    .file_name()
+                    .map(|f| f.to_string_lossy().into_owned())
+                    .unwrap_or_default(),
+                kind: "recording".into(),
+                sample_rate_hz: Some(fs),
+                freq_step_hz: None,
+                rows: n,
+                columns,
+                source: recording.source.clone(),
+                metadata: recording.metadata.clone(),
+            };
+            let data: Vec<&[f64]> = recording
+                .channels
+                .iter()
+                .map(|c| c.samples.as_slice())
+                .collect();
+            crate::output::write_csv_table(path, &|k| k as f64 / fs, &data, &meta)
+        }
+        _ => write_path(path, recording),
+    }
+}
+
+impl Recording {
+    /// Channel names with their units, `x [m/s^2]`, for report headers.
+    pub fn channel_labels(&self) -> Vec<String> {
+        self.channels
+            .iter()
+            .map(|c| match &c.unit {
+                Some(u) => format!("{} [{u}]", c.name),
+                None => c.name.clone(),
+            })
+            .collect()
     }
 }

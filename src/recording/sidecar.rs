@@ -171,8 +171,7 @@ impl Sidecar {
         ImportOptions {
             sample_rate_hz: resolved.sample_rate_hz,
             channels: resolved.channels,
-            wav_full_scale: flags.wav_full_scale,
-            var: flags.var.clone(),
+            ..flags.clone()
         }
     }
 }
@@ -414,7 +413,7 @@ mod tests {
             sample_rate_hz: Some(512.0),
             channels: vec!["x".into()],
             wav_full_scale: Some(2.0),
-            var: None,
+            ..ImportOptions::default()
         };
         assert_eq!(side.import_options(&typed), typed);
         let untyped = side.import_options(&ImportOptions::default());
