@@ -218,3 +218,12 @@ fn info_shows_units_and_flags_work_through_the_cli() {
         text(&out.stderr)
     );
 }
+
+#[test]
+fn channel_labels_carry_the_si_unit_for_report_headers() {
+    let r = import("a.csv", TABLE, &rate(10.0));
+    assert_eq!(
+        r.recording.channel_labels(),
+        ["x [m/s^2]", "y [m/s]", "z [V]", "w [V]", "q"]
+    );
+}

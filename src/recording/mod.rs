@@ -1,9 +1,13 @@
-//! Recordings: one type for every source (CSV/text exports, WAV).
+//! Recordings: one type for every source (CSV/text exports, WAV, MAT,
+//! LVM, UFF 58, TDMS).
 //!
-//! Importers live in [`csv`] (delimited text, optionally gzip-compressed)
-//! and [`wav`] (PCM and float WAV through hound). Both produce a
-//! [`Recording`]: a sample rate, named channels of equal length in physical
-//! units when known, and where the data came from.
+//! Importers live in [`csv`] (delimited text, optionally gzip-compressed;
+//! plain files streamed), [`wav`] (PCM and float WAV through hound),
+//! [`mat`], [`lvm`], [`uff`] and [`tdms`]. All produce a [`Recording`]: a
+//! sample rate, named channels of equal length, and where the data came
+//! from. After any importer, `window` cuts `--start`/`--duration` and
+//! [`units`] applies `--scale`, `--unit` and the conversion of physical
+//! units to SI, so every format behaves alike.
 //!
 //! # Sample-rate precedence (documented decision)
 //! 1. `--sample-rate` ([`ImportOptions::sample_rate_hz`]) wins. If the file
