@@ -960,6 +960,23 @@ pub struct BaselineComparison {
     pub features: Vec<FeatureComparison>,
 }
 
+impl BaselineComparison {
+    /// Indices of [`Self::features`], most significant first (corrected
+    /// p-value, then `|t|`, then the feature order): the order reports
+    /// list them in.
+    pub fn by_significance(&self) -> Vec<usize> {
+        let f = &self.features;
+        let mut order: Vec<usize> = (0..f.len()).collect();
+        order.sort_by(|&i, &j| {
+            f[i].corrected_p_value
+                .total_cmp(&f[j].corrected_p_value)
+                .then(f[j].t.abs().total_cmp(&f[i].t.abs()))
+                .then(i.cmp(&j))
+        });
+        order
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

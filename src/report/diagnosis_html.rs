@@ -631,14 +631,7 @@ fn baseline_section(b: &crate::baseline::BaselineComparison) -> Section {
     ]
     .map(String::from)
     .to_vec();
-    let mut order: Vec<usize> = (0..b.features.len()).collect();
-    order.sort_by(|&i, &j| {
-        b.features[i]
-            .corrected_p_value
-            .total_cmp(&b.features[j].corrected_p_value)
-            .then(b.features[j].t.abs().total_cmp(&b.features[i].t.abs()))
-            .then(i.cmp(&j))
-    });
+    let order = b.by_significance();
     let rows = order
         .iter()
         .map(|&i| {

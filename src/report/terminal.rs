@@ -291,14 +291,7 @@ fn write_baseline_table(s: &mut String, b: &crate::baseline::BaselineComparison)
         b.baseline_recordings,
         if b.baseline_recordings == 1 { "" } else { "s" }
     );
-    let mut order: Vec<usize> = (0..b.features.len()).collect();
-    order.sort_by(|&i, &j| {
-        b.features[i]
-            .corrected_p_value
-            .total_cmp(&b.features[j].corrected_p_value)
-            .then(b.features[j].t.abs().total_cmp(&b.features[i].t.abs()))
-            .then(i.cmp(&j))
-    });
+    let order = b.by_significance();
     for &i in order.iter().take(BASELINE_ROWS_SHOWN) {
         let f = &b.features[i];
         let _ = writeln!(
