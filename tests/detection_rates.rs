@@ -856,7 +856,7 @@ fn target_false_alarms_healthy_eccentricity() {
 }
 
 #[test]
-#[ignore = "fails: 10 of 24 healthy recordings with a speed wobble up to 1 % called FAULT (the tracker smooths the speed over one revolution of every shaft, so a wobble faster than ~0.1 Hz stays as phase modulation; target 1 %)"]
+#[ignore = "fails: 11 of 24 healthy recordings with a speed wobble up to 1 % called FAULT, 3 also with the true angle (wobble_false_alarms_with_the_true_angle); the rest mostly wobbles within a record bin or two of a shaft harmonic, which the tacho-less tracker cannot tell from a synchronous modulation, or above its 0.75-order bandwidth; target 1 %"]
 fn target_false_alarms_healthy_wobble() {
     check_false_alarms(12, "wobble", Confounders::NONE, WOBBLE);
 }
@@ -867,7 +867,7 @@ fn target_false_alarms_healthy_ramp() {
 }
 
 #[test]
-#[ignore = "fails: 5 of 24 healthy recordings with every confounder and a wobble called FAULT (the wobble, as above; target 1 %)"]
+#[ignore = "fails: 4 of 24 healthy recordings with every confounder and a wobble called FAULT (the wobble, as above; target 1 %)"]
 fn target_false_alarms_healthy_all_confounders() {
     check_false_alarms(2, "all confounders + wobble", Confounders::ALL, WOBBLE);
 }
@@ -1024,4 +1024,190 @@ fn explain_false_alarms() {
             }
         }
     }
+}
+
+/// The input-shaft angle the generator drove, revolutions at every sample:
+/// the trapezoid integral of its per-sample rate (a sinusoidal wobble of
+/// at most 0.5 Hz at 512 Hz: the trapezoid's error is below 1e-9 rev).
+fn true_angle_rev(g: &Generated) -> Vec<f64> {
+    let rate = &g.truth.input_rate_hz;
+    let dt = 1.0 / g.recording.sample_rate_hz;
+    let mut out = Vec::with_capacity(rate.len());
+    let mut a = 0.0;
+    out.push(a);
+    for w in rate.windows(2) {
+        a += 0.5 * (w[0] + w[1]) * dt;
+        out.push(a);
+    }
+    out
+}
+
+fn angle_end_rev(p: &gearfault::tracking::SpeedProfile) -> f64 {
+    p.angle_rev[p.angle_rev.len() - 1]
+}
+
+/// The wobble recordings of a fast check resampled with the generator's
+/// TRUE angle, then diagnosed without tracking: how many are still called
+/// FAULT (the evidence's share of the wobble false alarms; the rest is the
+/// tracker's).
+/// `GF_TRUE_ANGLE=all cargo test --release --test detection_rates -- --ignored true_angle --nocapture`
+/// (`all`: every confounder plus wobble; otherwise the wobble alone).
+#[test]
+#[ignore = "diagnostic: wobble false alarms with the true angle"]
+fn wobble_false_alarms_with_the_true_angle() {
+    use gearfault::diagnose::SpeedTracking;
+    use gearfault::tracking::{resample_recording, ProfileSource, SpeedProfile as Profile};
+    let all = std::env::var("GF_TRUE_ANGLE").is_ok_and(|v| v == "all");
+    let (check, c) = if all {
+        (2, Confounders::ALL)
+    } else {
+        (12, Confounders::NONE)
+    };
+    let gb = gearbox();
+    let row = healthy_row("wobble", c, WOBBLE, true);
+    let base = FAST_SEED + check * ROW_SEED_STRIDE;
+    let (mut tracked, mut truth, mut steady_fa) = (0, 0, 0);
+    for seed in base..base + FAST_N_HEALTHY {
+        let mut options = row.options.clone();
+        use rand::{Rng, SeedableRng};
+        let mut r = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        r.set_stream(99);
+        let (lo, hi) = HEALTHY_SNR_DB;
+        options.snr_db = Some(lo + (hi - lo) * r.gen::<f64>());
+        let g = generate(&gb, &options, seed);
+        let angle = true_angle_rev(&g);
+        let n = angle.len();
+        let fs = g.recording.sample_rate_hz;
+        let mean_rpm = angle[n - 1] / ((n - 1) as f64 / fs) * 60.0;
+        let profile = Profile {
+            source: ProfileSource::Tachometer,
+            varies: true,
+            mean_rpm,
+            min_rpm: g.truth.speed_span_rpm.0,
+            max_rpm: g.truth.speed_span_rpm.1,
+            peak_to_peak_rel: (g.truth.speed_span_rpm.1 - g.truth.speed_span_rpm.0) / mean_rpm,
+            harmonics_used: 0,
+            time_s: vec![],
+            speed_rpm: vec![],
+            angle_rev: angle,
+            sample_rate_hz: fs,
+        };
+        let resampled = resample_recording(&g.recording, &profile).unwrap();
+        let off = DiagnoseOptions {
+            input_speed_rpm: Some(mean_rpm),
+            speed_tracking: SpeedTracking::Off,
+            ..DiagnoseOptions::default()
+        };
+        let d_true = diagnose(&resampled, &gb, &off).unwrap();
+        let d_tracked = diagnose(
+            &g.recording,
+            &gb,
+            &DiagnoseOptions {
+                input_speed_rpm: Some(g.truth.mean_speed_rpm),
+                ..DiagnoseOptions::default()
+            },
+        )
+        .unwrap();
+        // The same seed at constant speed (every parameter is drawn
+        // whether used or not: the same recording without the wobble).
+        let steady = GenOptions {
+            speed: SpeedProfile::Constant,
+            ..options.clone()
+        };
+        let gc = generate(&gb, &steady, seed);
+        let d_const = diagnose(
+            &gc.recording,
+            &gb,
+            &DiagnoseOptions {
+                input_speed_rpm: Some(gc.truth.mean_speed_rpm),
+                ..DiagnoseOptions::default()
+            },
+        )
+        .unwrap();
+        let (ft, fk, fc) = (
+            d_true.verdict == Verdict::Fault,
+            d_tracked.verdict == Verdict::Fault,
+            d_const.verdict == Verdict::Fault,
+        );
+        truth += ft as usize;
+        tracked += fk as usize;
+        steady_fa += fc as usize;
+        let p = d_tracked.speed.profile.as_ref();
+        // The estimate against the true angle: rms over the interior (10-90 %)
+        // of the angle error after its mean and slope, rev, and the true
+        // wobble's own rms on the same terms.
+        let est = gearfault::tracking::estimate_profile(
+            &g.recording
+                .channels
+                .iter()
+                .map(|c| c.samples.as_slice())
+                .collect::<Vec<_>>(),
+            fs,
+            &gb,
+            &gearfault::tracking::EstimateOptions {
+                nominal_rpm: Some(g.truth.mean_speed_rpm),
+                search_rpm: None,
+            },
+            "x",
+        )
+        .unwrap();
+        let detrended_rms = |e: &[f64]| {
+            let (lo, hi) = (n / 10, 9 * n / 10);
+            let k = (hi - lo) as f64;
+            let (mut sx, mut sy, mut sxx, mut sxy) = (0.0, 0.0, 0.0, 0.0);
+            for (i, &v) in e.iter().enumerate().take(hi).skip(lo) {
+                let x = i as f64;
+                sx += x;
+                sy += v;
+                sxx += x * x;
+                sxy += x * v;
+            }
+            let b = (k * sxy - sx * sy) / (k * sxx - sx * sx);
+            let a = (sy - b * sx) / k;
+            (e[lo..hi]
+                .iter()
+                .enumerate()
+                .map(|(i, v)| (v - a - b * (i + lo) as f64).powi(2))
+                .sum::<f64>()
+                / k)
+                .sqrt()
+        };
+        let wobble_rms = detrended_rms(&profile.angle_rev);
+        let est_err = est.as_ref().map(|e| {
+            let d: Vec<f64> = e
+                .angle_rev
+                .iter()
+                .zip(&profile.angle_rev)
+                .map(|(a, b)| a - b)
+                .collect();
+            (detrended_rms(&d), e.harmonics_used, e.peak_to_peak_rel)
+        });
+        println!(
+            "   angle: wobble rms {wobble_rms:.2e} rev, estimate error (rms rev, harmonics, pp) {:?}",
+            est_err.map(|(a, b, c)| (format!("{a:.2e}"), b, format!("{c:.4}")))
+        );
+        // Wobble rate from the rate's mean crossings (2 per cycle).
+        let rate = &g.truth.input_rate_hz;
+        let mean = rate.iter().sum::<f64>() / n as f64;
+        let crossings = rate
+            .windows(2)
+            .filter(|w| (w[0] - mean) * (w[1] - mean) < 0.0)
+            .count();
+        println!(
+            "seed {seed}: wobble {:.3} Hz ({:.3} input orders), constant speed {}, true angle {}, tracker {} (profile pp {:?}, kept {}, true pp {:.4}){}",
+            crossings as f64 / (2.0 * (n - 1) as f64 / fs),
+            crossings as f64 / (2.0 * angle_end_rev(&profile)),
+            if fc { "FAULT" } else { "pass" },
+            if ft { "FAULT" } else { "pass" },
+            if fk { "FAULT" } else { "pass" },
+            p.map(|p| p.peak_to_peak_rel),
+            p.is_some_and(|p| p.varies),
+            profile.peak_to_peak_rel,
+            if ft { format!(": {}", d_true.reason) } else { String::new() }
+        );
+    }
+    println!(
+        "{} of {FAST_N_HEALTHY} FAULT at constant speed, {} with the true angle, {} with the tracker",
+        steady_fa, truth, tracked
+    );
 }

@@ -16,27 +16,45 @@
 //!    stage, any axis) is band-passed around the band the ridge says it
 //!    sweeps and made analytic (realfft, positive-frequency bins only,
 //!    decimated in the same inverse FFT), demodulated by the current angle
-//!    estimate times the harmonic's order, low-pass filtered **in the angle
-//!    domain**, and its unwrapped phase divided by the order is the angle
+//!    estimate times the harmonic's order, filtered **in the angle domain**
+//!    (below), and its unwrapped phase divided by the order is the angle
 //!    correction. The corrections of all harmonics are combined with
 //!    inverse-variance weights, and the step is iterated until the
 //!    correction is below [`phase::ANGLE_TOLERANCE_REV`].
 //!
-//! **Why a fault is not absorbed into the speed.** The angle-domain
-//! low-pass is a cascade of moving averages, each exactly one revolution of
-//! one shaft of the gearbox long, each applied twice. A moving average over
-//! one revolution of a shaft has a zero at every harmonic of that shaft's
-//! rate, so anything periodic with a shaft, such as a broken tooth's
-//! once-per-turn phase (transmission-error) pulse or amplitude modulation,
-//! eccentricity, or another mesh harmonic (a multiple of every meshing
-//! shaft's rate), contributes only its mean to the estimate, a constant
-//! angle offset. Applying each average twice makes the response
-//! `prod sinc^2 >= 0`, so the iteration `r <- (1 - H) r` of the residual
-//! never amplifies. Speed changes slower than about a tenth of the slowest
-//! shaft's rate (ramps, slow wobble) are tracked fully after a few
-//! iterations; faster speed fluctuations stay in the signal as phase
-//! modulation (they cannot be told from a synchronous fault without a
-//! tachometer).
+//! **What is tracked, and why a fault is not absorbed into the speed.**
+//! The demodulated harmonic is a function of the input angle. Its part
+//! synchronous with a shaft, the terms `exp(i 2 pi q theta)` at every
+//! harmonic `q = k / L` of each shaft's rate (`L` the shaft's revolution in
+//! input revolutions: 1, 2.4 and 3.2 on the bench), is fitted by least
+//! squares over the whole record and removed; the rest is low-passed at
+//! [`phase::TRACK_HALF_POWER_ORDERS`] (the band-pass half-width: the phase
+//! has no information beyond it) by four passes of one box, whose response
+//! `sinc^4` is non-negative (so the iteration `r <- (1 - H) r` of the
+//! residual never amplifies) with sidelobes of at most 0.22 %; the fit
+//! reaches the box's first null. What is periodic with a shaft, however
+//! large, is thereby never read as speed: a broken tooth's once-per-turn
+//! phase (transmission-error) pulse or amplitude modulation, eccentricity,
+//! another mesh harmonic (a multiple of every meshing shaft's rate). Every
+//! other speed change up to the tracked bandwidth is followed: ramps, and
+//! a wobble of +-1 % at 0.05-0.5 Hz, which left in the signal would be
+//! phase modulation of every mesh harmonic and its sidebands read as a
+//! fault.
+//!
+//! **The limit without a tachometer.** A speed fluctuation whose rate lies
+//! within the record's resolution (one cycle over the record, `1 / T`) of a
+//! shaft harmonic cannot be told from a synchronous modulation: its
+//! projection on the synchronous terms over the record (the fit is
+//! Hann-tapered: most of it within about two bins of `1 / T`, a few percent
+//! at three) is fitted as synchronous and stays in the signal, as it did
+//! with the earlier filter (a cascade of one-revolution boxes, which
+//! rejected every change faster than about a tenth of the slowest shaft's
+//! rate). Within about one bin the estimate is then worse than none: the
+//! fitted synchronous sinusoid and the fluctuation drift apart over the
+//! record (measured: a 1 % wobble 0.9 bins from the output shaft's rate,
+//! 0.38 % rms speed error and 5.5 % peak to peak; tests/tracking_estimate.rs,
+//! ignored test). A fluctuation near the tracked bandwidth is followed in
+//! part (80 % at 0.73 input orders). Only a tachometer resolves these.
 //!
 //! # Tachometer ([`tacho_profile`])
 //! Rising pulse edges with hysteresis ([`tacho`]), crossing instants

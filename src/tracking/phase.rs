@@ -8,8 +8,9 @@
 //! to baseband and inverse-transformed at a decimated length `M` (the
 //! analytic, band-passed signal, decimated; Hilbert transform and
 //! band-pass in one FFT). With `theta` the current angle estimate (rev),
-//! `z = a exp(-i 2 pi o theta)` is low-passed by the angle-domain box
-//! cascade; the increments `arg(zf[m] conj(zf[m-1])) / (2 pi o)` of all
+//! `z = a exp(-i 2 pi o theta)` is filtered in the angle domain by
+//! [`NonSyncFilter`]: its part synchronous with a shaft is fitted and
+//! removed, and the rest low-passed; the increments `arg(zf[m] conj(zf[m-1])) / (2 pi o)` of all
 //! harmonics, weighted by `o^2 |zf[m]| |zf[m-1]| / sigma^2` (inverse
 //! variance of the angle increment, `sigma^2` the power of `z - zf`), are
 //! averaged and summed into the angle correction. Harmonic `h` joins at
@@ -42,8 +43,41 @@ pub const MIN_HARMONIC_SNR: f64 = 10.0;
 pub const MAX_TRACKED: usize = 6;
 
 /// Band margin each side of the swept band, in orders of the input shaft at
-/// the fastest speed: covers the ridge's error with room to spare.
-pub const BAND_MARGIN_ORDERS: f64 = 0.75;
+/// the fastest speed: one order, so that the band holds the first-order
+/// sidebands of every shaft (the slowest's, 1/3.2 of an input order on the
+/// bench, up to the input's own, 1) and the tracked bandwidth
+/// ([`TRACK_HALF_POWER_ORDERS`]) lies inside it with the low-pass's
+/// transition. It also covers the ridge's error (0.3 % of the speed, a
+/// fraction of an order at the mesh harmonics) with room to spare.
+pub const BAND_MARGIN_ORDERS: f64 = 1.0;
+
+/// Half-power point of the angle-domain low-pass of the non-synchronous
+/// part, orders of the input shaft: the tracked bandwidth. 0.75 orders
+/// (0.37-0.5 Hz at 30-40 r/min) is the band margin the tracker had before
+/// it tracked non-synchronous changes, kept as the bandwidth: the speed
+/// noise grows as its 3/2 power (a derivative of band-limited phase
+/// noise). Measured on the wobble rows of tests/detection_rates.rs (N=50):
+/// 0.3, 0.5, 0.75 and 1.0 orders give 26, 22, 14 and 14 % false alarms
+/// with a wobble alone, 28, 24, 22 and 24 % with every confounder; 1.0
+/// doubles a ramp's speed error (tests/tracking_estimate.rs) over 0.75.
+pub const TRACK_HALF_POWER_ORDERS: f64 = 0.75;
+
+/// `x` where `sinc(x)^4 = 1/2` (`sinc(x) = sin(pi x) / (pi x)`; bisection):
+/// a box of length `l` revolutions applied four times has its half-power
+/// point at `x / l` orders.
+const SINC4_HALF_POWER: f64 = 0.318_916_7;
+
+/// Terms of the synchronous fit that are kept, not removed: `1, u, u^2`
+/// of the normalised angle `u` (the mean, and a slow drift of amplitude or
+/// phase over the record, fitted so that they do not leak into the
+/// synchronous terms).
+const KEPT_TERMS: usize = 3;
+
+/// Relative Tikhonov term on the synchronous fit's normal equations (times
+/// the total weight, the Gram matrix's diagonal): keeps orders closer than
+/// the record's resolution solvable (they share the fit) and moves a
+/// well-conditioned fit by about this fraction.
+const SYNC_FIT_RIDGE: f64 = 1e-9;
 
 /// Within this many input revolutions of either end of the record the
 /// angle is extrapolated (the centred windows have no room there).
@@ -52,6 +86,11 @@ pub const EDGE_REV: f64 = 0.5;
 /// Length of the stretch next to each edge that the extrapolation fits,
 /// input revolutions.
 pub const EDGE_FIT_REV: f64 = 2.0;
+
+/// Factor on the coarse angle grid's largest step when the filter's
+/// highest order is capped at the grid's Nyquist order: the refined speed
+/// may exceed the coarse one by the ridge's error (0.3 %), 5 % is ample.
+const STEP_ROOM: f64 = 1.05;
 
 /// Smallest decimated length.
 const MIN_DECIMATED: usize = 64;
@@ -72,6 +111,7 @@ pub struct Refined {
 }
 
 /// A cascade of centred moving averages in the angle domain.
+#[derive(Debug, Clone)]
 struct BoxCascade {
     /// Box lengths, revolutions; each applied twice.
     lengths_rev: Vec<f64>,
@@ -141,6 +181,228 @@ fn moving_average(
         let lo = integral(&mut jl, a);
         let hi = integral(&mut jh, b);
         out[m] = (hi - lo) / (b - a);
+    }
+}
+
+/// The angle-domain filter of a demodulated harmonic `z(theta)` (module
+/// docs of [`super`]): least-squares fit, over the whole record, of the
+/// mean and of `exp(i 2 pi q theta)` at every order `q` (both signs)
+/// synchronous with a shaft up to [`NonSyncFilter::max_order`]; the fitted
+/// synchronous terms are subtracted (the mean is kept), and what is left
+/// is low-passed by four passes of a box of `SINC4_HALF_POWER /
+/// TRACK_HALF_POWER_ORDERS` revolutions (response `sinc^4`, sidelobes at
+/// most 0.217^4 = 0.22 %). The fit reaches the box's first null, so a
+/// synchronous component passes neither (it is fitted below the null and
+/// under the sidelobes above it).
+///
+/// The fit is a small complex Cholesky solve written here: the crate has no
+/// linear-algebra dependency, and the system is at most a few dozen
+/// unknowns, rebuilt once per iteration and shared by every harmonic.
+#[derive(Debug, Clone)]
+struct NonSyncFilter {
+    /// Fitted orders, cycles per input revolution: the first
+    /// [`KEPT_TERMS`] slots are the kept polynomial terms, then each
+    /// synchronous order with both signs.
+    orders: Vec<f64>,
+    lowpass: BoxCascade,
+    /// `exp(i 2 pi q_p (theta_m - theta_0))`, row `p`, `orders.len() * m`.
+    basis: Vec<Complex<f64>>,
+    /// Trapezoid weights of the angle grid (the fit is over angle) times a
+    /// `sin^2` (Hann) taper over the record: a non-synchronous component
+    /// leaks onto a synchronous term only through the Hann window's
+    /// transform (main lobe two record bins wide each side, sidelobes
+    /// under -31 dB) instead of the rectangle's `sinc`.
+    weights: Vec<f64>,
+    /// Lower Cholesky factor of the weighted Gram matrix, row-major.
+    chol: Vec<Complex<f64>>,
+    /// Right-hand side, then the fitted coefficients.
+    coef: Vec<Complex<f64>>,
+}
+
+impl NonSyncFilter {
+    /// Orders up to the low-pass's first null, `1 / l`.
+    fn max_order(box_rev: f64) -> f64 {
+        1.0 / box_rev
+    }
+
+    /// The filter for `m` angle samples whose largest step is
+    /// `max_step_rev`, the shafts' revolution lengths `shaft_revs`
+    /// (input revolutions; shafts of at least half the record `span_rev`
+    /// are left out: their orders are within two bins of the mean, where a
+    /// synchronous modulation cannot be told from a speed drift).
+    fn new(shaft_revs: &[f64], span_rev: f64, max_step_rev: f64, m: usize) -> Self {
+        let box_rev = SINC4_HALF_POWER / TRACK_HALF_POWER_ORDERS;
+        // Orders above the angle grid's Nyquist order would alias onto
+        // lower ones; the band signal has nothing there.
+        let q_max = Self::max_order(box_rev).min(0.5 / max_step_rev);
+        let mut sync: Vec<f64> = Vec::new();
+        for &l in shaft_revs {
+            if !(l.is_finite() && l > 0.0 && l < 0.5 * span_rev) {
+                continue;
+            }
+            let mut k = 1.0;
+            while k / l <= q_max {
+                sync.push(k / l);
+                k += 1.0;
+            }
+        }
+        sync.sort_by(f64::total_cmp);
+        sync.dedup_by(|a, b| (*a - *b).abs() < 1e-9 * *b);
+        // The kept terms' slots (their "orders" are unused).
+        let mut orders = vec![0.0; KEPT_TERMS];
+        for q in sync {
+            orders.push(q);
+            orders.push(-q);
+        }
+        let p = orders.len();
+        Self {
+            orders,
+            lowpass: BoxCascade {
+                lengths_rev: vec![box_rev, box_rev],
+            },
+            basis: vec![Complex::new(0.0, 0.0); p * m],
+            weights: vec![0.0; m],
+            chol: vec![Complex::new(0.0, 0.0); p * p],
+            coef: vec![Complex::new(0.0, 0.0); p],
+        }
+    }
+
+    /// Builds the basis and factors the normal equations at the angles
+    /// `theta` (once per iteration).
+    fn prepare(&mut self, theta: &[f64]) {
+        let m = theta.len();
+        let p = self.orders.len();
+        let span = theta[m - 1] - theta[0];
+        for j in 0..m {
+            let lo = theta[j.saturating_sub(1)];
+            let hi = theta[(j + 1).min(m - 1)];
+            let taper = (std::f64::consts::PI * (theta[j] - theta[0]) / span)
+                .sin()
+                .powi(2);
+            self.weights[j] = 0.5 * (hi - lo) * taper;
+        }
+        for (row, &q) in self.orders.iter().enumerate() {
+            let out = &mut self.basis[row * m..(row + 1) * m];
+            for (e, &a) in out.iter_mut().zip(theta) {
+                *e = if row < KEPT_TERMS {
+                    // 1, u, u^2 of u in [-1/2, 1/2] over the record.
+                    Complex::new(((a - theta[0]) / span - 0.5).powi(row as i32), 0.0)
+                } else {
+                    let c = q * (a - theta[0]);
+                    let (sn, cs) = ((c - c.floor()) * TAU).sin_cos();
+                    Complex::new(cs, sn)
+                };
+            }
+        }
+        let total: f64 = self.weights.iter().sum();
+        // Gram G[r][c] = sum w conj(e_r) e_c into the lower triangle, then
+        // its Cholesky factor in place.
+        for r in 0..p {
+            for c in 0..=r {
+                let (er, ec) = (
+                    &self.basis[r * m..(r + 1) * m],
+                    &self.basis[c * m..(c + 1) * m],
+                );
+                let mut g = Complex::new(0.0, 0.0);
+                for ((a, b), &w) in er.iter().zip(ec).zip(&self.weights) {
+                    g += a.conj() * b * w;
+                }
+                if r == c {
+                    g += SYNC_FIT_RIDGE * total;
+                }
+                self.chol[r * p + c] = g;
+            }
+        }
+        for j in 0..p {
+            let mut d = self.chol[j * p + j].re;
+            for k in 0..j {
+                d -= self.chol[j * p + k].norm_sqr();
+            }
+            let d = d.max(SYNC_FIT_RIDGE * total).sqrt();
+            self.chol[j * p + j] = Complex::new(d, 0.0);
+            for i in j + 1..p {
+                let mut v = self.chol[i * p + j];
+                for k in 0..j {
+                    v -= self.chol[i * p + k] * self.chol[j * p + k].conj();
+                }
+                self.chol[i * p + j] = v / d;
+            }
+        }
+    }
+
+    /// `z` without its synchronous part, low-passed, into `out`
+    /// (`sync_free`, `prefix`, `tmp` scratch of `z`'s length).
+    fn apply(
+        &mut self,
+        theta: &[f64],
+        z: &[Complex<f64>],
+        out: &mut [Complex<f64>],
+        sync_free: &mut [Complex<f64>],
+        prefix: &mut [Complex<f64>],
+        tmp: &mut [Complex<f64>],
+    ) {
+        let m = theta.len();
+        let p = self.orders.len();
+        self.fit(z);
+        sync_free.copy_from_slice(z);
+        for r in KEPT_TERMS..p {
+            let c = self.coef[r];
+            for (s, e) in sync_free.iter_mut().zip(&self.basis[r * m..(r + 1) * m]) {
+                *s -= c * e;
+            }
+        }
+        self.lowpass.apply(theta, sync_free, out, prefix, tmp);
+    }
+
+    /// Removes from the angle `theta` (at `times`, s) the part of its
+    /// deviation from a constant speed that is synchronous with a shaft
+    /// (`scratch` of its length): a starting angle's error, or one made
+    /// while the first iterations were far from the angle, at a shaft
+    /// order would otherwise never be corrected (the filter does not read
+    /// it). The basis is the one [`Self::prepare`]d at about this angle.
+    fn clean_angle(&mut self, theta: &mut [f64], times: &[f64], scratch: &mut [Complex<f64>]) {
+        let m = theta.len();
+        let p = self.orders.len();
+        let rate = (theta[m - 1] - theta[0]) / times[m - 1];
+        for ((d, &a), &t) in scratch.iter_mut().zip(theta.iter()).zip(times) {
+            *d = Complex::new(a - theta[0] - rate * t, 0.0);
+        }
+        self.fit(scratch);
+        for r in KEPT_TERMS..p {
+            let c = self.coef[r];
+            for (a, e) in theta.iter_mut().zip(&self.basis[r * m..(r + 1) * m]) {
+                *a -= (c * e).re;
+            }
+        }
+    }
+
+    /// Least-squares coefficients of `z` on the prepared basis, into `coef`.
+    fn fit(&mut self, z: &[Complex<f64>]) {
+        let m = z.len();
+        let p = self.orders.len();
+        for r in 0..p {
+            let er = &self.basis[r * m..(r + 1) * m];
+            let mut b = Complex::new(0.0, 0.0);
+            for ((e, v), &w) in er.iter().zip(z).zip(&self.weights) {
+                b += e.conj() * v * w;
+            }
+            self.coef[r] = b;
+        }
+        // L y = b, then L^H c = y.
+        for i in 0..p {
+            let mut v = self.coef[i];
+            for k in 0..i {
+                v -= self.chol[i * p + k] * self.coef[k];
+            }
+            self.coef[i] = v / self.chol[i * p + i].re;
+        }
+        for i in (0..p).rev() {
+            let mut v = self.coef[i];
+            for k in i + 1..p {
+                v -= self.chol[k * p + i].conj() * self.coef[k];
+            }
+            self.coef[i] = v / self.chol[i * p + i].re;
+        }
     }
 }
 
@@ -320,27 +582,24 @@ pub fn refine<S: AsRef<[f64]>>(
         let r = 0.5 * (ridge.speed_at(times[m - 1]) + ridge.speed_at(times[m]));
         theta[m] = theta[m - 1] + r / SECONDS_PER_MINUTE * dt;
     }
-    let mut lengths: Vec<f64> = shaft_revs
-        .iter()
-        .cloned()
-        .filter(|l| l.is_finite() && *l > 0.0 && *l < 0.5 * theta[m_used - 1])
-        .collect();
-    lengths.sort_by(f64::total_cmp);
-    lengths.dedup_by(|a, b| (*a - *b).abs() < 1e-9 * *b);
-    let cascade = BoxCascade {
-        lengths_rev: lengths,
-    };
+    // The angle grid's largest step, with room for the refinement to
+    // speed it up (a ramp's coarse error is well under this).
+    let max_step_rev = theta.windows(2).map(|w| w[1] - w[0]).fold(0.0f64, f64::max) * STEP_ROOM;
+    let mut filter = NonSyncFilter::new(shaft_revs, theta[m_used - 1], max_step_rev, m_used);
 
     let zero = Complex::new(0.0, 0.0);
     let mut z = vec![zero; m_used];
     let mut zf = vec![zero; m_used];
     let mut prefix = vec![zero; m_used];
     let mut tmp = vec![zero; m_used];
+    let mut sync_free = vec![zero; m_used];
     let mut num = vec![0.0; m_used];
     let mut den = vec![0.0; m_used];
+    let mut before = vec![0.0; m_used];
     let max_h = tracked.iter().map(|t| t.strength.harmonic).max()?;
     let min_h = tracked.iter().map(|t| t.strength.harmonic).min()?;
     let mut iterations = 0;
+    filter.prepare(&theta);
     for it in 1..=MAX_ITERATIONS {
         iterations = it;
         num.iter_mut().for_each(|v| *v = 0.0);
@@ -357,8 +616,9 @@ pub fn refine<S: AsRef<[f64]>>(
                 let (sn, cs) = cyc.sin_cos();
                 z[m] = t.band[m] * Complex::new(cs, sn);
             }
-            cascade.apply(&theta, &z, &mut zf, &mut prefix, &mut tmp);
-            let sigma2 = z
+            filter.apply(&theta, &z, &mut zf, &mut sync_free, &mut prefix, &mut tmp);
+            // Noise power: what the filter left out of the synchronous-free part.
+            let sigma2 = sync_free
                 .iter()
                 .zip(&zf)
                 .map(|(a, b)| (a - b).norm_sqr())
@@ -373,7 +633,7 @@ pub fn refine<S: AsRef<[f64]>>(
             }
         }
         let mut correction = 0.0;
-        let before = theta.clone();
+        before.copy_from_slice(&theta);
         for m in 1..m_used {
             if den[m] > 0.0 {
                 correction += num[m] / den[m];
@@ -381,6 +641,8 @@ pub fn refine<S: AsRef<[f64]>>(
             theta[m] += correction;
         }
         extrapolate_ends(&mut theta, &times);
+        filter.prepare(&theta);
+        filter.clean_angle(&mut theta, &times, &mut tmp);
         // Largest change of the angle relative to its start (a constant
         // shift is no change).
         let (d0, mut max_step) = (theta[0] - before[0], 0.0f64);

@@ -83,6 +83,10 @@ pub struct Synth {
     /// Peak of a gear-3 transmission-error pulse (one tooth of gear 3 per
     /// turn of the intermediate shaft), in mesh cycles of stage 2; 0: healthy.
     pub phase_pulse_cycles: f64,
+    /// Depth of a gear-3 amplitude modulation of stage 2 (the same
+    /// one-tooth raised cosine once per intermediate turn, peak gain
+    /// `1 + am_depth`); 0: none.
+    pub am_depth: f64,
     /// Harmonics per stage.
     pub harmonics: usize,
     pub axes: usize,
@@ -97,6 +101,7 @@ impl Synth {
             fs_hz: FS_HZ,
             noise_rms: 0.5,
             phase_pulse_cycles: 0.0,
+            am_depth: 0.0,
             harmonics: 4,
             axes: 3,
             seed,
@@ -113,10 +118,16 @@ impl Synth {
         if self.phase_pulse_cycles == 0.0 {
             return 0.0;
         }
+        self.phase_pulse_cycles * Self::bump(theta)
+    }
+
+    /// The one-tooth raised cosine of gear 3 at input angle `theta` (rev),
+    /// once per intermediate turn, peak 1.
+    pub fn bump(theta: f64) -> f64 {
         let turn = (theta * INTERMEDIATE_ORDER).fract();
         let width = 1.0 / GEAR3_TEETH;
         if turn < width {
-            self.phase_pulse_cycles * 0.5 * (1.0 - (TAU * turn / width).cos())
+            0.5 * (1.0 - (TAU * turn / width).cos())
         } else {
             0.0
         }
@@ -137,8 +148,13 @@ impl Synth {
                         let mut v = 0.0;
                         for (s, &o) in STAGE_ORDERS.iter().enumerate() {
                             let te = if s == 1 { self.pulse(theta) } else { 0.0 };
+                            let am = if s == 1 && self.am_depth != 0.0 {
+                                1.0 + self.am_depth * Self::bump(theta)
+                            } else {
+                                1.0
+                            };
                             for h in 1..=self.harmonics {
-                                let amp = gain * [1.0, 0.8][s] / h as f64;
+                                let amp = am * gain * [1.0, 0.8][s] / h as f64;
                                 let ph = 0.3 * (c + 1) as f64 + 0.7 * h as f64 + s as f64;
                                 v += amp * (TAU * h as f64 * (o * theta + te) + ph).cos();
                             }
