@@ -51,6 +51,19 @@ pub const MAX_TRACKED: usize = 6;
 /// fraction of an order at the mesh harmonics) with room to spare.
 pub const BAND_MARGIN_ORDERS: f64 = 1.0;
 
+/// Band margin of the earlier filter (one-revolution boxes), kept with it
+/// for short records ([`MIN_SPAN_SHAFT_REVS`]).
+pub const BOX_BAND_MARGIN_ORDERS: f64 = 0.75;
+
+/// The synchronous fit is used only when the record spans at least this
+/// many revolutions of its slowest shaft (the fit of a shaft needs two
+/// revolutions to tell its orders from a drift: [`NonSyncFilter::new`]);
+/// shorter records keep the earlier cascade of one-revolution boxes.
+/// Measured on an 8 s record of 3.4 input revolutions (the slowest shaft
+/// 1.1): the fit over the input shaft alone gave a spurious 5.8 % profile
+/// that the diagnosis kept (tests/sidecar_precedence.rs).
+pub const MIN_SPAN_SHAFT_REVS: f64 = 2.0;
+
 /// Half-power point of the angle-domain low-pass of the non-synchronous
 /// part, orders of the input shaft: the tracked bandwidth. 0.75 orders
 /// (0.37-0.5 Hz at 30-40 r/min) is the band margin the tracker had before
@@ -182,6 +195,13 @@ fn moving_average(
         let hi = integral(&mut jh, b);
         out[m] = (hi - lo) / (b - a);
     }
+}
+
+/// The angle-domain filter: the synchronous fit, or (short records,
+/// [`MIN_SPAN_SHAFT_REVS`]) the earlier one-revolution boxes.
+enum AngleFilter {
+    Fit(NonSyncFilter),
+    Boxes(BoxCascade),
 }
 
 /// The angle-domain filter of a demodulated harmonic `z(theta)` (module
@@ -509,7 +529,19 @@ pub fn refine<S: AsRef<[f64]>>(
     chosen.sort_by(|a, b| b.snr.total_cmp(&a.snr));
     chosen.truncate(MAX_TRACKED);
     // Bands in full-record bins.
-    let margin_hz = BAND_MARGIN_ORDERS * f_max;
+    // The filter: the synchronous fit when the record holds enough
+    // revolutions of every shaft (at the slowest ridge speed), else boxes.
+    let slowest_rev = shaft_revs
+        .iter()
+        .cloned()
+        .filter(|l| l.is_finite() && *l > 0.0)
+        .fold(0.0f64, f64::max);
+    let use_fit = f_min * duration_s >= MIN_SPAN_SHAFT_REVS * slowest_rev;
+    let margin_hz = if use_fit {
+        BAND_MARGIN_ORDERS
+    } else {
+        BOX_BAND_MARGIN_ORDERS
+    } * f_max;
     let bands: Vec<(usize, usize)> = chosen
         .iter()
         .map(|s| {
@@ -585,7 +617,25 @@ pub fn refine<S: AsRef<[f64]>>(
     // The angle grid's largest step, with room for the refinement to
     // speed it up (a ramp's coarse error is well under this).
     let max_step_rev = theta.windows(2).map(|w| w[1] - w[0]).fold(0.0f64, f64::max) * STEP_ROOM;
-    let mut filter = NonSyncFilter::new(shaft_revs, theta[m_used - 1], max_step_rev, m_used);
+    let mut filter = if use_fit {
+        AngleFilter::Fit(NonSyncFilter::new(
+            shaft_revs,
+            theta[m_used - 1],
+            max_step_rev,
+            m_used,
+        ))
+    } else {
+        let mut lengths: Vec<f64> = shaft_revs
+            .iter()
+            .cloned()
+            .filter(|l| l.is_finite() && *l > 0.0 && *l < 0.5 * theta[m_used - 1])
+            .collect();
+        lengths.sort_by(f64::total_cmp);
+        lengths.dedup_by(|a, b| (*a - *b).abs() < 1e-9 * *b);
+        AngleFilter::Boxes(BoxCascade {
+            lengths_rev: lengths,
+        })
+    };
 
     let zero = Complex::new(0.0, 0.0);
     let mut z = vec![zero; m_used];
@@ -599,7 +649,9 @@ pub fn refine<S: AsRef<[f64]>>(
     let max_h = tracked.iter().map(|t| t.strength.harmonic).max()?;
     let min_h = tracked.iter().map(|t| t.strength.harmonic).min()?;
     let mut iterations = 0;
-    filter.prepare(&theta);
+    if let AngleFilter::Fit(f) = &mut filter {
+        f.prepare(&theta);
+    }
     for it in 1..=MAX_ITERATIONS {
         iterations = it;
         num.iter_mut().for_each(|v| *v = 0.0);
@@ -616,7 +668,15 @@ pub fn refine<S: AsRef<[f64]>>(
                 let (sn, cs) = cyc.sin_cos();
                 z[m] = t.band[m] * Complex::new(cs, sn);
             }
-            filter.apply(&theta, &z, &mut zf, &mut sync_free, &mut prefix, &mut tmp);
+            match &mut filter {
+                AngleFilter::Fit(f) => {
+                    f.apply(&theta, &z, &mut zf, &mut sync_free, &mut prefix, &mut tmp)
+                }
+                AngleFilter::Boxes(b) => {
+                    b.apply(&theta, &z, &mut zf, &mut prefix, &mut tmp);
+                    sync_free.copy_from_slice(&z);
+                }
+            }
             // Noise power: what the filter left out of the synchronous-free part.
             let sigma2 = sync_free
                 .iter()
@@ -641,8 +701,10 @@ pub fn refine<S: AsRef<[f64]>>(
             theta[m] += correction;
         }
         extrapolate_ends(&mut theta, &times);
-        filter.prepare(&theta);
-        filter.clean_angle(&mut theta, &times, &mut tmp);
+        if let AngleFilter::Fit(f) = &mut filter {
+            f.prepare(&theta);
+            f.clean_angle(&mut theta, &times, &mut tmp);
+        }
         // Largest change of the angle relative to its start (a constant
         // shift is no change).
         let (d0, mut max_step) = (theta[0] - before[0], 0.0f64);
