@@ -54,7 +54,10 @@
 //! record (measured: a 1 % wobble 0.9 bins from the output shaft's rate,
 //! 0.38 % rms speed error and 5.5 % peak to peak; tests/tracking_estimate.rs,
 //! ignored test). A fluctuation near the tracked bandwidth is followed in
-//! part (80 % at 0.73 input orders). Only a tachometer resolves these.
+//! part (80 % at 0.73 input orders). Only a tachometer resolves these. A
+//! record shorter than [`phase::MIN_SPAN_SHAFT_REVS`] revolutions of its
+//! slowest shaft keeps the earlier boxes (too few revolutions to fit the
+//! shafts' orders).
 //!
 //! # Tachometer ([`tacho_profile`])
 //! Rising pulse edges with hysteresis ([`tacho`]), crossing instants
