@@ -134,7 +134,10 @@ def test_spectrum_matches_cli(cli, tmp_path, kind, flags, window):
     header, body = read_csv_columns(out)
     rec = gearfault.read(HEALTHY)
     freq, values = gearfault.spectrum(rec.data, rec.sample_rate_hz, kind=kind, window=window)
-    assert header == ["freq_hz", *rec.channels]
+    # Channel columns are `name [unit]` (a PSD's unit is (unit)^2/Hz).
+    unit_of = (lambda u: f"({u})^2/Hz") if kind == "welch" else (lambda u: u)
+    labels = [f"{c} [{unit_of(u)}]" if u else c for c, u in zip(rec.channels, rec.units)]
+    assert header == ["freq_hz", *labels]
     np.testing.assert_array_equal(freq, numeric(body, 0))
     assert values.shape == (len(body), len(rec.channels))
     for j in range(len(rec.channels)):
