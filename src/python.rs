@@ -159,6 +159,45 @@ fn detached<T: Send>(
     }
 }
 
+/// A JSON value as the Python objects `json.loads` would give for its
+/// text (dict, list, str, int, float, bool, None), built directly: the
+/// report's text round trip cost 8 ms in `json.loads` (about 260 kB,
+/// mostly floats), 18 % of a cached diagnosis. Keys come in serde_json's
+/// map order (sorted); the values are the CLI's, bit for bit (the same
+/// f64, and a non-finite float is `null` in both).
+fn value_to_py<'py>(py: Python<'py>, v: &serde_json::Value) -> PyResult<Bound<'py, PyAny>> {
+    use serde_json::Value;
+    Ok(match v {
+        Value::Null => py.None().into_bound(py),
+        Value::Bool(b) => pyo3::types::PyBool::new(py, *b).to_owned().into_any(),
+        Value::Number(n) => {
+            if let Some(i) = n.as_i64() {
+                i.into_pyobject(py)?.into_any()
+            } else if let Some(u) = n.as_u64() {
+                u.into_pyobject(py)?.into_any()
+            } else {
+                // A Number is an integer or a finite f64.
+                n.as_f64().unwrap_or(f64::NAN).into_pyobject(py)?.into_any()
+            }
+        }
+        Value::String(t) => pyo3::types::PyString::new(py, t).into_any(),
+        Value::Array(items) => {
+            let list = PyList::empty(py);
+            for item in items {
+                list.append(value_to_py(py, item)?)?;
+            }
+            list.into_any()
+        }
+        Value::Object(map) => {
+            let dict = PyDict::new(py);
+            for (k, item) in map {
+                dict.set_item(k, value_to_py(py, item)?)?;
+            }
+            dict.into_any()
+        }
+    })
+}
+
 /// An error made without the GIL, turned into a Python exception after.
 /// Boxed: the library's `Error` is large, and this travels in `Result`s.
 enum PyErrLater {
@@ -573,7 +612,7 @@ fn with_baseline(flags: BatchFlags, paths: &[PathBuf]) -> Result<BatchFlags, Err
 }
 
 /// Diagnoses one recording file exactly as `gearfault diagnose FILE --json -`
-/// does (same flags, same sidecar rules); returns the report as JSON text.
+/// does (same flags, same sidecar rules); returns the report as a dict.
 #[pyfunction]
 #[pyo3(signature = (path, gearbox_path, gearbox_json, input_rpm, input_torque_n_m, sample_rate_hz, channels, denoise, model, baseline))]
 #[allow(clippy::too_many_arguments)]
@@ -589,7 +628,7 @@ fn diagnose_path(
     denoise: bool,
     model: bool,
     baseline: Vec<PathBuf>,
-) -> PyResult<String> {
+) -> PyResult<Py<PyAny>> {
     positive("input_rpm", input_rpm)?;
     positive("sample_rate_hz", sample_rate_hz)?;
     if let Some(t) = input_torque_n_m.filter(|t| !t.is_finite()) {
@@ -597,7 +636,7 @@ fn diagnose_path(
             "input_torque_n_m must be finite, found {t}"
         )));
     }
-    detached(py, move || {
+    let report = detached(py, move || {
         let gearbox = gearbox_arg(gearbox_path, gearbox_json)?;
         let flags = BatchFlags {
             gearbox: gearbox.as_ref().map(|(p, _)| p.clone()),
@@ -633,18 +672,19 @@ fn diagnose_path(
             crate::diagnose::batch::diagnose_file(&job.path, &settings, &CACHE, ws)
         });
         match outcome {
-            Ok(o) => Ok(serde_json::to_string(&o.report)
+            Ok(o) => Ok(serde_json::to_value(&o.report)
                 .map_err(|e| Error::Usage(format!("cannot serialise the report: {e}")))?),
             Err(e) => {
                 let message = FileFailure::new(&job.path, settings.label.clone(), &e).message;
                 Err(PyErrLater::Failure(Box::new(e), message))
             }
         }
-    })
+    })?;
+    Ok(value_to_py(py, &report)?.unbind())
 }
 
 /// Diagnoses an in-memory recording (samples x channels) as
-/// [`diagnose_path`] would the same samples in a file; returns JSON text.
+/// [`diagnose_path`] would the same samples in a file; returns a dict.
 #[pyfunction]
 #[pyo3(signature = (x, sample_rate_hz, names, units, source, gearbox_path, gearbox_json, input_rpm, input_torque_n_m, denoise, model, baseline))]
 #[allow(clippy::too_many_arguments)]
@@ -662,7 +702,7 @@ fn diagnose_array(
     denoise: bool,
     model: bool,
     baseline: Vec<PathBuf>,
-) -> PyResult<String> {
+) -> PyResult<Py<PyAny>> {
     positive("input_rpm", input_rpm)?;
     positive("sample_rate_hz", Some(sample_rate_hz))?;
     if let Some(t) = input_torque_n_m.filter(|t| !t.is_finite()) {
@@ -673,7 +713,7 @@ fn diagnose_array(
     let ro = readonly_f64(x, "data")?;
     let cols = columns(&ro, "data")?;
     let rec = owned_recording(&cols, sample_rate_hz, names, units, &source)?;
-    detached(py, move || {
+    let report = detached(py, move || {
         let (gearbox_path, gearbox) = match gearbox_arg(gearbox_path, gearbox_json)? {
             Some(g) => g,
             None => (
@@ -722,14 +762,15 @@ fn diagnose_array(
             WORKSPACE.with_borrow_mut(|ws| diagnose_recording(rec, &source, &settings, &CACHE, ws));
         LAST_LIBRARY_S.with(|t| t.set(started.elapsed().as_secs_f64()));
         match outcome {
-            Ok(o) => Ok(serde_json::to_string(&o.report)
+            Ok(o) => Ok(serde_json::to_value(&o.report)
                 .map_err(|e| Error::Usage(format!("cannot serialise the report: {e}")))?),
             Err(e) => {
                 let message = FileFailure::new(Path::new(&source), None, &e).message;
                 Err(PyErrLater::Failure(Box::new(e), message))
             }
         }
-    })
+    })?;
+    Ok(value_to_py(py, &report)?.unbind())
 }
 
 /// The report's gearbox name for an array diagnosed without one: the

@@ -291,7 +291,7 @@ def diagnose(
         base = [os.fspath(p) for p in baseline]
     if isinstance(source, (str, os.PathLike)):
         chans = [] if channels is None else [str(c) for c in channels]
-        text = _gearfault.diagnose_path(
+        return _gearfault.diagnose_path(
             os.fspath(source), gb_path, gb_json, input_rpm, input_torque_n_m,
             sample_rate_hz, chans, denoise, model, base,
         )
@@ -309,11 +309,10 @@ def diagnose(
             if sample_rate_hz is None:
                 raise InputError("diagnose of an array needs sample_rate_hz (Hz)")
             data, rate, names, units, src = source, sample_rate_hz, None, None, "<array>"
-        text = _gearfault.diagnose_array(
+        return _gearfault.diagnose_array(
             data, float(rate), names, units, src, gb_path, gb_json, input_rpm,
             input_torque_n_m, denoise, model, base,
         )
-    return json.loads(text)
 
 
 def simulate(

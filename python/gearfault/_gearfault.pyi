@@ -59,7 +59,7 @@ def diagnose_path(
     denoise: bool,
     model: bool,
     baseline: List[str],
-) -> str: ...
+) -> Dict[str, Any]: ...
 def diagnose_array(
     x: FloatArray,
     sample_rate_hz: float,
@@ -73,7 +73,7 @@ def diagnose_array(
     denoise: bool,
     model: bool,
     baseline: List[str],
-) -> str: ...
+) -> Dict[str, Any]: ...
 def simulate(
     input_rpm: Optional[float],
     omega1: Optional[float],
