@@ -597,20 +597,6 @@ fn gearbox_arg(
     }
 }
 
-/// `flags` with the machine's baseline from `paths` (`--baseline`: a saved
-/// baseline, or healthy recordings built with these flags); unchanged when
-/// `paths` is empty.
-fn with_baseline(flags: BatchFlags, paths: &[PathBuf]) -> Result<BatchFlags, Error> {
-    if paths.is_empty() {
-        return Ok(flags);
-    }
-    let b = cli::baseline::load_baseline(paths, &flags)?;
-    Ok(BatchFlags {
-        baseline: Some(Arc::new(b)),
-        ..flags
-    })
-}
-
 /// Diagnoses one recording file exactly as `gearfault diagnose FILE --json -`
 /// does (same flags, same sidecar rules); returns the report as a dict.
 #[pyfunction]
@@ -649,7 +635,7 @@ fn diagnose_path(
             tacho: None,
             baseline: None,
         };
-        let flags = with_baseline(flags, &baseline)?;
+        let flags = cli::baseline::with_baseline(flags, &baseline)?;
         let preloaded: BTreeMap<PathBuf, Arc<Gearbox>> = gearbox.into_iter().collect();
         let jobs = plan_jobs_preloaded(std::slice::from_ref(&path), &flags, preloaded);
         // One path that is not a directory: one job (a directory is the
@@ -747,7 +733,7 @@ fn diagnose_array(
             denoise,
             model,
             tacho: None,
-            baseline: with_baseline(
+            baseline: cli::baseline::with_baseline(
                 BatchFlags {
                     gearbox: None,
                     denoise,

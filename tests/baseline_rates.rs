@@ -177,9 +177,10 @@ fn fault_of(kind: FaultKind, i: u64) -> Option<Fault> {
     Some(Fault::moderate(kind, 1 + (i % 4) as u32))
 }
 
-#[test]
-fn healthy_recordings_of_the_machine_pass_against_its_baseline() {
-    let t = row(0..6, 5, |_| None, Confounders::NONE);
+/// 5 healthy recordings of each of `machines` against its baseline: no
+/// errors, and false alarms consistent with [`TARGET_FALSE_ALARM`].
+fn check_false_alarms(machines: std::ops::Range<u64>, confounders: Confounders) {
+    let t = row(machines, 5, |_| None, confounders);
     assert_eq!(t.errors, 0, "{t:?}");
     let allowed = max_consistent(t.n, TARGET_FALSE_ALARM);
     assert!(
@@ -191,16 +192,13 @@ fn healthy_recordings_of_the_machine_pass_against_its_baseline() {
 }
 
 #[test]
+fn healthy_recordings_of_the_machine_pass_against_its_baseline() {
+    check_false_alarms(0..6, Confounders::NONE);
+}
+
+#[test]
 fn healthy_recordings_with_every_confounder_pass_against_its_baseline() {
-    let t = row(10..16, 5, |_| None, Confounders::ALL);
-    assert_eq!(t.errors, 0, "{t:?}");
-    let allowed = max_consistent(t.n, TARGET_FALSE_ALARM);
-    assert!(
-        t.fault <= allowed,
-        "{} false alarms of {} (at most {allowed}): {t:?}",
-        t.fault,
-        t.n
-    );
+    check_false_alarms(10..16, Confounders::ALL);
 }
 
 /// The table: `GF_BASELINE_MACHINES` machines (default 50) per row, 10

@@ -142,23 +142,8 @@ fn phase_pulse_fault_is_not_absorbed_into_the_angle() {
     let mut s = Synth::new(law, 21);
     s.phase_pulse_cycles = 0.3;
     let p = estimate(&s);
-    let pulse_rev = s.phase_pulse_cycles / tracking_support::STAGE_ORDERS[1];
-    let n = s.samples();
-    let lo = (EDGE_FRACTION * n as f64) as usize;
-    let hi = ((1.0 - EDGE_FRACTION) * n as f64) as usize;
-    let err: Vec<f64> = (lo..hi)
-        .map(|k| p.angle_rev[k] - law.angle_rev(k as f64 / s.fs_hz))
-        .collect();
-    let mean = err.iter().sum::<f64>() / err.len() as f64;
     // At the pulse instants the error must not follow the pulse.
-    let mut at_pulse = 0.0f64;
-    for (i, e) in err.iter().enumerate() {
-        let t = (lo + i) as f64 / s.fs_hz;
-        let bump = s.pulse(law.angle_rev(t)) / tracking_support::STAGE_ORDERS[1];
-        if bump > 0.5 * pulse_rev {
-            at_pulse = at_pulse.max((e - mean).abs());
-        }
-    }
+    let (at_pulse, pulse_rev) = error_at_pulses(&s, &p);
     eprintln!("angle error at the pulses {at_pulse:.2e} rev, pulse {pulse_rev:.2e} rev");
     assert!(
         at_pulse < 0.05 * pulse_rev,

@@ -240,17 +240,6 @@ pub fn recording_features(
     source_name: &str,
 ) -> Result<RecordingFeatures, BaselineError> {
     let keys = feature_keys(names, kin, sample_rate_hz);
-    features_for_keys(axes, names, sample_rate_hz, kin, keys, source_name)
-}
-
-fn features_for_keys(
-    axes: &[&[f64]],
-    names: &[String],
-    sample_rate_hz: f64,
-    kin: &Kinematics,
-    keys: Vec<FeatureKey>,
-    source_name: &str,
-) -> Result<RecordingFeatures, BaselineError> {
     let (shaft, shaft_hz) = slowest_shaft(kin);
     let window_s = WINDOW_REVOLUTIONS / shaft_hz;
     let window_samples = (window_s * sample_rate_hz).round() as usize;
@@ -295,9 +284,9 @@ fn features_for_keys(
 }
 
 impl Baseline {
-    /// A baseline of `gearbox` from recordings' features; `sources[i]`,
-    /// `rates[i]`, `speeds_rpm[i]` describe `features[i]`. Features every
-    /// recording has are kept (in the first recording's order).
+    /// A baseline of `gearbox` on `channels` from recordings' features.
+    /// Features every recording has are kept (in the first recording's
+    /// order).
     ///
     /// # Errors
     /// [`BaselineError::TooFewWindows`] with fewer than
@@ -518,16 +507,7 @@ impl Baseline {
             it.corrected_p_value = (it.p_value * m).min(1.0);
             it.significant = it.corrected_p_value < feature_alpha;
         }
-        let best = items
-            .iter()
-            .enumerate()
-            .min_by(|a, b| {
-                a.1.corrected_p_value
-                    .total_cmp(&b.1.corrected_p_value)
-                    .then(b.1.t.abs().total_cmp(&a.1.t.abs()))
-            })
-            .map(|(i, _)| i)
-            .expect("items is not empty");
+        let best = significance_order(&items)[0];
         let features_fault = items[best].significant;
         let noise_fault = noise.is_some_and(|f| f.min_corrected_p_value < alpha / 2.0);
         // The family whose evidence is stronger for its share names the gear.
@@ -965,16 +945,21 @@ impl BaselineComparison {
     /// p-value, then `|t|`, then the feature order): the order reports
     /// list them in.
     pub fn by_significance(&self) -> Vec<usize> {
-        let f = &self.features;
-        let mut order: Vec<usize> = (0..f.len()).collect();
-        order.sort_by(|&i, &j| {
-            f[i].corrected_p_value
-                .total_cmp(&f[j].corrected_p_value)
-                .then(f[j].t.abs().total_cmp(&f[i].t.abs()))
-                .then(i.cmp(&j))
-        });
-        order
+        significance_order(&self.features)
     }
+}
+
+/// Indices of `f`, most significant first: corrected p-value, then `|t|`,
+/// then the feature order.
+fn significance_order(f: &[FeatureComparison]) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..f.len()).collect();
+    order.sort_by(|&i, &j| {
+        f[i].corrected_p_value
+            .total_cmp(&f[j].corrected_p_value)
+            .then(f[j].t.abs().total_cmp(&f[i].t.abs()))
+            .then(i.cmp(&j))
+    });
+    order
 }
 
 #[cfg(test)]

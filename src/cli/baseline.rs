@@ -9,6 +9,7 @@
 //! builds it on the fly with [`load_baseline`].
 
 use crate::baseline::{Baseline, BaselineBuilder};
+use crate::cli::diagnose::{check_positive, tacho_flag};
 use crate::diagnose::batch::{error_chain, is_sidecar, plan_jobs, BatchFlags};
 use crate::diagnose::DiagnoseOptions;
 use crate::error::{Error, ExitStatus};
@@ -77,14 +78,8 @@ fn build(args: BuildArgs) -> Result<ExitStatus, Error> {
     if args.pulses_per_rev == Some(0) {
         return Err(Error::Usage("--pulses-per-rev must be at least 1".into()));
     }
-    for (name, v) in [
-        ("--input-rpm", args.input_rpm),
-        ("--sample-rate", args.sample_rate),
-    ] {
-        if let Some(x) = v.filter(|x| !(x.is_finite() && *x > 0.0)) {
-            return Err(Error::Usage(format!("{name} must be positive, found {x}")));
-        }
-    }
+    check_positive("--input-rpm", args.input_rpm)?;
+    check_positive("--sample-rate", args.sample_rate)?;
     let flags = BatchFlags {
         gearbox: args.gearbox.clone(),
         sample_rate_hz: args.sample_rate,
@@ -93,14 +88,7 @@ fn build(args: BuildArgs) -> Result<ExitStatus, Error> {
         channels: args.channels.clone(),
         denoise: args.denoise,
         model: false,
-        tacho: args
-            .tacho
-            .clone()
-            .zip(args.pulses_per_rev)
-            .map(|(channel, pulses_per_rev)| crate::tracking::TachoChannel {
-                channel,
-                pulses_per_rev,
-            }),
+        tacho: tacho_flag(&args.tacho, args.pulses_per_rev),
         baseline: None,
     };
     let baseline = build_from_recordings(&args.paths, &flags)?;
@@ -164,6 +152,22 @@ pub fn load_baseline(paths: &[PathBuf], flags: &BatchFlags) -> Result<Baseline, 
             },
         ),
     }
+}
+
+/// `flags` with the machine's baseline from `paths` ([`load_baseline`]);
+/// unchanged when `paths` is empty (no `--baseline`).
+///
+/// # Errors
+/// [`load_baseline`]'s.
+pub fn with_baseline(flags: BatchFlags, paths: &[PathBuf]) -> Result<BatchFlags, Error> {
+    if paths.is_empty() {
+        return Ok(flags);
+    }
+    let b = load_baseline(paths, &flags)?;
+    Ok(BatchFlags {
+        baseline: Some(std::sync::Arc::new(b)),
+        ..flags
+    })
 }
 
 fn build_from_recordings(paths: &[PathBuf], flags: &BatchFlags) -> Result<Baseline, Error> {

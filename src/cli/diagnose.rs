@@ -97,13 +97,28 @@ pub struct Args {
     pub baseline: Vec<PathBuf>,
 }
 
-fn check_positive(name: &str, v: Option<f64>) -> Result<(), Error> {
+/// `name` given and not a positive finite number: a usage error.
+pub(crate) fn check_positive(name: &str, v: Option<f64>) -> Result<(), Error> {
     match v {
         Some(x) if !(x.is_finite() && x > 0.0) => {
             Err(Error::Usage(format!("{name} must be positive, found {x}")))
         }
         _ => Ok(()),
     }
+}
+
+/// `--tacho CHANNEL --pulses-per-rev N` (clap requires both or neither).
+pub(crate) fn tacho_flag(
+    tacho: &Option<String>,
+    pulses_per_rev: Option<u32>,
+) -> Option<crate::tracking::TachoChannel> {
+    tacho
+        .clone()
+        .zip(pulses_per_rev)
+        .map(|(channel, pulses_per_rev)| crate::tracking::TachoChannel {
+            channel,
+            pulses_per_rev,
+        })
 }
 
 /// Where each recording's HTML report goes.
@@ -168,25 +183,10 @@ pub fn run(args: Args) -> Result<ExitStatus, Error> {
         channels: args.channels.clone(),
         denoise: args.denoise,
         model: !args.no_model,
-        tacho: args
-            .tacho
-            .clone()
-            .zip(args.pulses_per_rev)
-            .map(|(channel, pulses_per_rev)| crate::tracking::TachoChannel {
-                channel,
-                pulses_per_rev,
-            }),
+        tacho: tacho_flag(&args.tacho, args.pulses_per_rev),
         baseline: None,
     };
-    let flags = if args.baseline.is_empty() {
-        flags
-    } else {
-        let b = crate::cli::baseline::load_baseline(&args.baseline, &flags)?;
-        BatchFlags {
-            baseline: Some(std::sync::Arc::new(b)),
-            ..flags
-        }
-    };
+    let flags = crate::cli::baseline::with_baseline(flags, &args.baseline)?;
     let jobs = plan_jobs(&args.paths, &flags)?;
     let target = match &args.report {
         None => ReportTarget::None,
