@@ -856,7 +856,7 @@ fn target_false_alarms_healthy_eccentricity() {
 }
 
 #[test]
-#[ignore = "fails: 11 of 24 healthy recordings with a speed wobble up to 1 % called FAULT, 3 also with the true angle (wobble_false_alarms_with_the_true_angle); the rest mostly wobbles within a record bin or two of a shaft harmonic, which the tacho-less tracker cannot tell from a synchronous modulation, or above its 0.75-order bandwidth; target 1 %"]
+#[ignore = "fails: 2 of 24 healthy recordings with a speed wobble up to 1 % called FAULT (11 while the tracker fitted every shaft order as synchronous), one of them with the true angle too (wobble_false_alarms_with_the_true_angle: the housing resonance turns the wobble into AM), the other not tracked (no mesh harmonic strong enough); target 1 %"]
 fn target_false_alarms_healthy_wobble() {
     check_false_alarms(12, "wobble", Confounders::NONE, WOBBLE);
 }
@@ -867,7 +867,7 @@ fn target_false_alarms_healthy_ramp() {
 }
 
 #[test]
-#[ignore = "fails: 4 of 24 healthy recordings with every confounder and a wobble called FAULT (the wobble, as above; target 1 %)"]
+#[ignore = "fails: 4 of 24 healthy recordings with every confounder and a wobble called FAULT, none with the true angle: one not tracked, three tracked with a 9-29 % larger swing than the true one (the confounders bias the phase estimate); target 1 %"]
 fn target_false_alarms_healthy_all_confounders() {
     check_false_alarms(2, "all confounders + wobble", Confounders::ALL, WOBBLE);
 }
@@ -966,18 +966,20 @@ fn rates_table() {
 /// Prints, for the healthy recordings of the fast checks that are called
 /// FAULT, every evidence item whose corrected p-value is significant:
 /// `GF_EXPLAIN=pink cargo test --release --test detection_rates -- --ignored explain --nocapture`
-/// (`GF_EXPLAIN` one of clean, knocks, bearing, mains, drift, pink, ecc).
+/// (`GF_EXPLAIN` one of clean, knocks, bearing, mains, drift, pink, ecc,
+/// wobble, all: every confounder and a wobble).
 #[test]
 #[ignore = "diagnostic: explains false alarms"]
 fn explain_false_alarms() {
     let which = std::env::var("GF_EXPLAIN").unwrap_or_else(|_| "pink".into());
-    let speed = if which == "wobble" {
+    let speed = if which == "wobble" || which == "all" {
         WOBBLE
     } else {
         SpeedProfile::Constant
     };
     let (check, c): (u64, Confounders) = match which.as_str() {
         "wobble" => (12, Confounders::NONE),
+        "all" => (2, Confounders::ALL),
         "clean" => (1, Confounders::NONE),
         "knocks" => (6, only(|c| c.knocks = true)),
         "bearing" => (7, only(|c| c.bearing = true)),

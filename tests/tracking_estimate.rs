@@ -228,7 +228,6 @@ fn wobble_at_the_tracked_bandwidth_is_mostly_tracked() {
 }
 
 #[test]
-#[ignore = "fails: a 1 % wobble at 0.2 Hz, 0.9 record bins from the output shaft's rate (0.182 Hz), is partly fitted as synchronous and the estimate is worse than none (interior rms 3.8e-3, pp 5.5 %; the limit without a tachometer, module docs)"]
 fn wobble_next_to_a_shaft_rate_is_tracked() {
     check(
         AngleLaw::Wobble {
@@ -265,27 +264,21 @@ fn phase_pulse_fault_under_a_wobble_is_not_absorbed_and_the_wobble_is_tracked() 
 }
 
 #[test]
-fn wobble_at_a_shaft_rate_is_left_alone_as_before() {
+fn wobble_at_a_shaft_rate_below_the_input_rate_is_tracked() {
     // A wobble at exactly the intermediate shaft's rate (0.243 Hz at
-    // 35 r/min) cannot be told from a synchronous modulation without a
-    // tachometer (module docs): it is fitted as synchronous, so the profile
-    // does not vary and the recording is not resampled, as with the earlier
-    // one-revolution boxes; it is not turned into a spurious profile.
+    // 35 r/min, 0.42 input orders) is followed as speed: synchronous terms
+    // slower than the input shaft's rate are not fitted (module docs of
+    // `gearfault::tracking::phase`, MIN_FITTED_INPUT_ORDER).
     let f_int_hz = 35.0 / 60.0 * tracking_support::INTERMEDIATE_ORDER;
-    let s = Synth::new(
+    check(
         AngleLaw::Wobble {
             mean_rpm: 35.0,
             rel: 0.01,
             freq_hz: f_int_hz,
         },
         23,
+        true,
     );
-    let p = estimate(&s);
-    eprintln!(
-        "wobble at the intermediate rate: pp {:.4}",
-        p.peak_to_peak_rel
-    );
-    assert!(!p.varies, "pp {}", p.peak_to_peak_rel);
 }
 
 /// Diagnostic: the estimate's speed error on one wobble
@@ -379,13 +372,13 @@ fn order_coefficient(x: &[f64], span_rev: f64, order: f64) -> rustfft::num_compl
     acc
 }
 
-/// Stage 2's mesh sidebands at +-1 and +-2 intermediate orders over its
-/// line (complex: a sideband replaced by another stage's at the same order
+/// Stage 2's mesh sidebands at +-3 and +-4 intermediate orders (the
+/// lowest the comb reads) over its line (complex: a sideband replaced by another stage's at the same order
 /// changes it), channel 0 of a recording resampled over `span_rev`.
 fn stage2_sidebands(x: &[f64], span_rev: f64) -> Vec<rustfft::num_complex::Complex64> {
     let mesh = tracking_support::STAGE_ORDERS[1];
     let line = order_coefficient(x, span_rev, mesh);
-    [-2.0, -1.0, 1.0, 2.0]
+    [-4.0, -3.0, 3.0, 4.0]
         .iter()
         .map(|k| {
             order_coefficient(x, span_rev, mesh + k * tracking_support::INTERMEDIATE_ORDER) / line
@@ -395,12 +388,9 @@ fn stage2_sidebands(x: &[f64], span_rev: f64) -> Vec<rustfft::num_complex::Compl
 
 /// The fault's sidebands against the same recording resampled with the
 /// true angle: complex difference within 25 % of their size. Measured
-/// (seed 51): 1-2 % at +-2 orders, 7 % (pulse) and 18 % (AM) at +-1, the
-/// same 0.0016 of the line in both: the wobble's leakage onto the
-/// intermediate shaft's order, 2.9 record bins away, which the synchronous
-/// fit takes as synchronous and leaves out of the angle (the limit without
-/// a tachometer, module docs of `gearfault::tracking`). An angle that
-/// absorbed the pulse differs by 170 %.
+/// (seed 51): 1-6 % (pulse) and 3-4 % (AM) at +-3 and +-4 orders. An angle
+/// that absorbed the pulse differs by 176-180 %. (Orders 1 and 2, slower
+/// than the input shaft, are followed as speed and not compared.)
 const SIDEBAND_REL_TOL: f64 = 0.25;
 
 #[test]

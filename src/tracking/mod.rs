@@ -24,37 +24,42 @@
 //!
 //! **What is tracked, and why a fault is not absorbed into the speed.**
 //! The demodulated harmonic is a function of the input angle. Its part
-//! synchronous with a shaft, the terms `exp(i 2 pi q theta)` at every
-//! harmonic `q = k / L` of each shaft's rate (`L` the shaft's revolution in
-//! input revolutions: 1, 2.4 and 3.2 on the bench), is fitted by least
-//! squares over the whole record and removed; the rest is low-passed at
-//! [`phase::TRACK_HALF_POWER_ORDERS`] (the band-pass half-width: the phase
-//! has no information beyond it) by four passes of one box, whose response
-//! `sinc^4` is non-negative (so the iteration `r <- (1 - H) r` of the
-//! residual never amplifies) with sidelobes of at most 0.22 %; the fit
-//! reaches the box's first null. What is periodic with a shaft, however
-//! large, is thereby never read as speed: a broken tooth's once-per-turn
-//! phase (transmission-error) pulse or amplitude modulation, eccentricity,
-//! another mesh harmonic (a multiple of every meshing shaft's rate). Every
-//! other speed change up to the tracked bandwidth is followed: ramps, and
-//! a wobble of +-1 % at 0.05-0.5 Hz, which left in the signal would be
+//! synchronous with a shaft at the orders the verdict reads, the terms
+//! `exp(i 2 pi q theta)` at the harmonics `q = k / L` of each shaft's rate
+//! (`L` the shaft's revolution in input revolutions: 1, 2.4 and 3.2 on the
+//! bench) with `k >= 3` ([`phase::MIN_FITTED_SHAFT_ORDER`], the comb's
+//! lowest order) and `q >= 1` input order ([`phase::MIN_FITTED_INPUT_ORDER`]),
+//! is fitted by least squares over the whole record and removed; the rest
+//! is low-passed at [`phase::TRACK_HALF_POWER_ORDERS`] (the band-pass
+//! half-width: the phase has no information beyond it) by four passes of
+//! one box, whose response `sinc^4` is non-negative (so the iteration
+//! `r <- (1 - H) r` of the residual never amplifies) with sidelobes of at
+//! most 0.22 %; the fit reaches the box's first null. A broken tooth's
+//! once-per-turn phase (transmission-error) pulse or amplitude modulation
+//! is thereby never read as speed at the sideband orders the comb counts,
+//! nor is another mesh harmonic (a multiple of every meshing shaft's rate).
+//! Every other speed change up to the tracked bandwidth is followed: ramps,
+//! and a wobble of +-1 % at 0.05-0.5 Hz, which left in the signal would be
 //! phase modulation of every mesh harmonic and its sidebands read as a
-//! fault.
+//! fault, also where it falls on a shaft harmonic slower than the input
+//! shaft (the output's first and second, the intermediate's first): motor
+//! and load fluctuations are slower than a turn of the input shaft, and
+//! eccentricity, which lives at the first orders, is never a fault.
 //!
-//! **The limit without a tachometer.** A speed fluctuation whose rate lies
-//! within the record's resolution (one cycle over the record, `1 / T`) of a
-//! shaft harmonic cannot be told from a synchronous modulation: its
-//! projection on the synchronous terms over the record (the fit is
-//! Hann-tapered: most of it within about two bins of `1 / T`, a few percent
-//! at three) is fitted as synchronous and stays in the signal, as it did
-//! with the earlier filter (a cascade of one-revolution boxes, which
-//! rejected every change faster than about a tenth of the slowest shaft's
-//! rate). Within about one bin the estimate is then worse than none: the
-//! fitted synchronous sinusoid and the fluctuation drift apart over the
-//! record (measured: a 1 % wobble 0.9 bins from the output shaft's rate,
-//! 0.38 % rms speed error and 5.5 % peak to peak; tests/tracking_estimate.rs,
-//! ignored test). A fluctuation near the tracked bandwidth is followed in
-//! part (80 % at 0.73 input orders). Only a tachometer resolves these. A
+//! **The limit without a tachometer.** What the tracker follows as speed
+//! includes a fault's own first orders below one input order (the
+//! intermediate shaft's 1 and 2, the output's 1 to 3, the last passed at
+//! a third): when a recording is resampled they shrink in the resampled
+//! signal, and the time-domain kinds (TSA, demodulation, reported, not
+//! fused) see less of them. A speed fluctuation faster than the input
+//! shaft and within about two record bins of a fitted shaft harmonic is
+//! fitted as synchronous and stays in the signal; one near the tracked
+//! bandwidth is followed in part (80 % at 0.73 input orders). Only a
+//! tachometer resolves these. Measured with the earlier fit of every
+//! order (k >= 1): a 1 % wobble 0.9 bins from the output shaft's rate was
+//! tracked worse than not at all (0.38 % rms speed error, 5.5 % peak to
+//! peak) and 14 % of the generator's healthy wobble recordings were called
+//! FAULT; now tracked within 0.1 % (tests/tracking_estimate.rs) and 2 %. A
 //! record shorter than [`phase::MIN_SPAN_SHAFT_REVS`] revolutions of its
 //! slowest shaft keeps the earlier boxes (too few revolutions to fit the
 //! shafts' orders).

@@ -75,6 +75,32 @@ pub const MIN_SPAN_SHAFT_REVS: f64 = 2.0;
 /// doubles a ramp's speed error (tests/tracking_estimate.rs) over 0.75.
 pub const TRACK_HALF_POWER_ORDERS: f64 = 0.75;
 
+/// Lowest order of each shaft that the synchronous fit takes out of the
+/// speed estimate (and leaves in the signal as modulation): 3, the lowest
+/// sideband order the verdict reads (`evidence::comb::CombOptions::min_order`).
+/// Orders 1 and 2 of a shaft are where eccentricity lives, so no evidence
+/// counts them as a fault; they are followed as speed.
+pub const MIN_FITTED_SHAFT_ORDER: f64 = 3.0;
+
+/// Lowest rate, in input orders, that the synchronous fit takes out of the
+/// speed estimate: the input shaft's own rate. Slower changes are followed
+/// as speed even where they fall on a shaft harmonic (motor and load
+/// fluctuations are slower than a turn of the input shaft; the tracked
+/// band's half power is at [`TRACK_HALF_POWER_ORDERS`]); faster ones at a
+/// shaft harmonic are kept as modulation, so the low-pass's transition band
+/// does not eat a fault's comb. With every order fitted, a wobble near a
+/// shaft harmonic inside the tracked band (the output shaft's 0.31 and
+/// 0.63 input orders, the intermediate's 0.42) was fitted as synchronous
+/// and left in the signal, and read as a fault: tests/detection_rates.rs,
+/// healthy wobble row, N = 50, 14 % false alarms; with this bound 2 %
+/// (orders 3 and up without it: 8 %; no fit at all: 2 %), the fault rows
+/// with a wobble or ramp within 2 of 50 of before. A fault's own orders
+/// below it (the intermediate shaft's 1 and 2, the output's 1 to 3) are
+/// then partly read as speed when the recording is resampled: its first
+/// sideband orders shrink in the resampled signal, and the output shaft's
+/// third (0.94 input orders, passed at a third by the low-pass) with them.
+pub const MIN_FITTED_INPUT_ORDER: f64 = 1.0;
+
 /// `x` where `sinc(x)^4 = 1/2` (`sinc(x) = sin(pi x) / (pi x)`; bisection):
 /// a box of length `l` revolutions applied four times has its half-power
 /// point at `x / l` orders.
@@ -207,12 +233,13 @@ enum AngleFilter {
 /// The angle-domain filter of a demodulated harmonic `z(theta)` (module
 /// docs of [`super`]): least-squares fit, over the whole record, of the
 /// mean and of `exp(i 2 pi q theta)` at every order `q` (both signs)
-/// synchronous with a shaft up to [`NonSyncFilter::max_order`]; the fitted
+/// synchronous with a shaft from [`MIN_FITTED_SHAFT_ORDER`] and
+/// [`MIN_FITTED_INPUT_ORDER`] up to [`NonSyncFilter::max_order`]; the fitted
 /// synchronous terms are subtracted (the mean is kept), and what is left
 /// is low-passed by four passes of a box of `SINC4_HALF_POWER /
 /// TRACK_HALF_POWER_ORDERS` revolutions (response `sinc^4`, sidelobes at
 /// most 0.217^4 = 0.22 %). The fit reaches the box's first null, so a
-/// synchronous component passes neither (it is fitted below the null and
+/// fitted synchronous component passes neither (it is fitted below the null and
 /// under the sidelobes above it).
 ///
 /// The fit is a small complex Cholesky solve written here: the crate has no
@@ -260,9 +287,11 @@ impl NonSyncFilter {
             if !(l.is_finite() && l > 0.0 && l < 0.5 * span_rev) {
                 continue;
             }
-            let mut k = 1.0;
+            let mut k = MIN_FITTED_SHAFT_ORDER;
             while k / l <= q_max {
-                sync.push(k / l);
+                if k / l >= MIN_FITTED_INPUT_ORDER {
+                    sync.push(k / l);
+                }
                 k += 1.0;
             }
         }
