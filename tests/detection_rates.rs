@@ -1053,17 +1053,25 @@ fn angle_end_rev(p: &gearfault::tracking::SpeedProfile) -> f64 {
 /// FAULT (the evidence's share of the wobble false alarms; the rest is the
 /// tracker's).
 /// `GF_TRUE_ANGLE=all cargo test --release --test detection_rates -- --ignored true_angle --nocapture`
-/// (`all`: every confounder plus wobble; otherwise the wobble alone).
+/// (`all`: every confounder plus wobble; `knocks`, `bearing`, `mains`,
+/// `drift`, `pink`, `ecc`: that one, `none`: none, on the seeds of `all`; otherwise the
+/// wobble alone).
 #[test]
 #[ignore = "diagnostic: wobble false alarms with the true angle"]
 fn wobble_false_alarms_with_the_true_angle() {
     use gearfault::diagnose::SpeedTracking;
     use gearfault::tracking::{resample_recording, ProfileSource, SpeedProfile as Profile};
-    let all = std::env::var("GF_TRUE_ANGLE").is_ok_and(|v| v == "all");
-    let (check, c) = if all {
-        (2, Confounders::ALL)
-    } else {
-        (12, Confounders::NONE)
+    let which = std::env::var("GF_TRUE_ANGLE").unwrap_or_default();
+    let (check, c) = match which.as_str() {
+        "all" => (2, Confounders::ALL),
+        "knocks" => (2, only(|c| c.knocks = true)),
+        "bearing" => (2, only(|c| c.bearing = true)),
+        "mains" => (2, only(|c| c.mains = true)),
+        "drift" => (2, only(|c| c.dc_drift = true)),
+        "pink" => (2, only(|c| c.pink_noise = true)),
+        "ecc" => (2, only(|c| c.eccentricity = true)),
+        "none" => (2, Confounders::NONE),
+        _ => (12, Confounders::NONE),
     };
     let gb = gearbox();
     let row = healthy_row("wobble", c, WOBBLE, true);

@@ -306,14 +306,24 @@ pub struct Diagnosis {
 /// where `--denoise` plugs in [`crate::denoise`]. `None`: the raw samples.
 pub type Preprocess<'a> = Option<&'a dyn Fn(&[f64]) -> Vec<f64>>;
 
-/// Sum over channels of the largest Hann amplitude-spectrum power (signal
-/// units squared): how concentrated the strongest lines are. Used to check
-/// that an estimated speed profile sharpens the lines it should.
-fn strongest_line_power<S: AsRef<[f64]>>(
+/// A mesh harmonic counts in [`mesh_line_sharpness`] when its peak, in
+/// either spectrum compared, is at least this many times the spectrum's
+/// median power (dimensionless): a noise bin, exponential with the
+/// median at `ln 2` of its mean, exceeds it with probability
+/// `exp(-10 ln 2) = 1e-3`, so the harmonics compared are lines.
+pub const SHARPNESS_LINE_FACTOR: f64 = 10.0;
+
+/// Highest frequency, as a fraction of the sample rate, of the mesh
+/// harmonics compared by [`mesh_line_sharpness`]: a recorder's anti-alias
+/// passband edge (delta-sigma converters pass to about 0.45 fs).
+pub const SHARPNESS_MAX_FRACTION: f64 = 0.45;
+
+/// Hann power spectra of `channels` at `fs` (signal units squared), per channel.
+fn power_spectra<S: AsRef<[f64]>>(
     channels: &[S],
     fs: f64,
     planner: &mut SpectrumPlanner,
-) -> f64 {
+) -> Vec<Vec<f64>> {
     let opts = crate::spectrum::AmplitudeOptions {
         window: Window::Hann,
         fft_len: None,
@@ -325,9 +335,69 @@ fn strongest_line_power<S: AsRef<[f64]>>(
         .map(|c| {
             planner
                 .amplitude_into(c.as_ref(), fs, &opts, &mut out)
-                .map_or(0.0, |_| out.iter().fold(0.0, |m, a| f64::max(m, a * a)))
+                .map_or(Vec::new(), |_| out.iter().map(|a| a * a).collect())
         })
-        .sum()
+        .collect()
+}
+
+/// How much sharper the mesh lines are in `after` than in `before` (per-
+/// channel power spectra of equal length at resolution `df_hz`): the sum,
+/// over channels and over every harmonic of every mesh fundamental in
+/// `mesh_hz` below [`SHARPNESS_MAX_FRACTION`] of `fs` that is a line in
+/// either ([`SHARPNESS_LINE_FACTOR`]), of the log ratio of its peak power
+/// within one bin of its expected place. Used to check that an estimated
+/// speed profile concentrates the lines it should: resampling a machine
+/// whose speed varied sharpens every mesh harmonic, the high ones most (a
+/// speed change of `a` moves harmonic `h` by `h a`); a spurious profile of
+/// a constant-speed recording smears them. Every line counts by its
+/// relative gain, so a small wobble, which barely moves the strongest
+/// (lowest) lines, is judged by the higher harmonics it does smear.
+fn mesh_line_sharpness(
+    before: &[Vec<f64>],
+    after: &[Vec<f64>],
+    df_hz: f64,
+    fs: f64,
+    mesh_hz: &[f64],
+) -> f64 {
+    let mut gain = 0.0;
+    for (b, a) in before.iter().zip(after) {
+        let n = b.len().min(a.len());
+        if n < 8 {
+            continue;
+        }
+        let median = |x: &[f64]| {
+            let mut v = x[..n].to_vec();
+            let mid = n / 2;
+            *v.select_nth_unstable_by(mid, f64::total_cmp).1
+        };
+        let (mb, ma) = (median(b), median(a));
+        let peak = |x: &[f64], k: usize| {
+            x[k.saturating_sub(1)..(k + 2).min(n)]
+                .iter()
+                .fold(0.0, |m: f64, &v| m.max(v))
+        };
+        for &f in mesh_hz {
+            if !(f > 0.0 && f.is_finite()) {
+                continue;
+            }
+            let mut h = 1.0;
+            while h * f < SHARPNESS_MAX_FRACTION * fs {
+                let k = (h * f / df_hz).round() as usize;
+                if k + 1 >= n {
+                    break;
+                }
+                let (pb, pa) = (peak(b, k), peak(a, k));
+                if (pb > SHARPNESS_LINE_FACTOR * mb || pa > SHARPNESS_LINE_FACTOR * ma)
+                    && pb > 0.0
+                    && pa > 0.0
+                {
+                    gain += (pa / pb).ln();
+                }
+                h += 1.0;
+            }
+        }
+    }
+    gain
 }
 
 fn combined_rms<S: AsRef<[f64]>>(channels: &[S]) -> f64 {
@@ -441,16 +511,29 @@ pub fn diagnose_with(
         }
         None => None,
     };
-    // An estimated profile is kept only when resampling to it concentrates
-    // the spectrum's strongest lines (the mesh lines of a machine whose
-    // speed varied are smeared before and sharp after); a spurious profile
-    // of a constant-speed recording smears them instead, and is dropped.
+    // An estimated profile is kept only when resampling to it sharpens the
+    // mesh lines (`mesh_line_sharpness`: those of a machine whose speed
+    // varied are smeared before and sharp after); a spurious profile of a
+    // constant-speed recording smears them instead, and is dropped. (The
+    // earlier test, the single strongest line of each channel, dropped
+    // real profiles of small wobbles, which barely move the lowest mesh
+    // harmonics: 1 of 4 wobble false alarms on a fast-check seed set.)
     let resampled = match &profile {
         Some(p) if p.varies => {
             let r = crate::tracking::resample_channels(&signals, p, &source_name)?;
-            let trusted = p.source == crate::tracking::ProfileSource::Tachometer
-                || strongest_line_power(&r, fs, planner)
-                    > strongest_line_power(&signals, fs, planner);
+            let trusted = p.source == crate::tracking::ProfileSource::Tachometer || {
+                let mesh_hz: Vec<f64> = gearbox
+                    .mesh_orders()
+                    .iter()
+                    .map(|o| o * p.mean_rpm / crate::gearbox::SECONDS_PER_MINUTE)
+                    .collect();
+                let (before, after) = (
+                    power_spectra(&signals, fs, planner),
+                    power_spectra(&r, fs, planner),
+                );
+                let df_hz = fs / n as f64;
+                mesh_line_sharpness(&before, &after, df_hz, fs, &mesh_hz) > 0.0
+            };
             trusted.then_some(r)
         }
         _ => None,
@@ -849,4 +932,43 @@ pub fn estimate_speed(
         stages_agreeing,
         score: best_score,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::TAU;
+
+    /// Mesh harmonics 1-10 of a 25-tooth pinion at 35 r/min, 512 Hz, 50 s;
+    /// `wobble_rel` a sinusoidal speed wobble at 0.3 Hz (phase modulation
+    /// of harmonic `h` of index `h 25 a f_in / f_w`), plus a little noise.
+    fn mesh_signal(wobble_rel: f64) -> Vec<f64> {
+        let (fs, n, f_in, f_w) = (512.0, 25_600, 35.0 / 60.0, 0.3);
+        (0..n)
+            .map(|k| {
+                let t = k as f64 / fs;
+                // Input angle, rev: f_in (t - a cos(2 pi f_w t) / (2 pi f_w)).
+                let theta = f_in * (t - wobble_rel * (TAU * f_w * t).cos() / (TAU * f_w));
+                let noise = 1e-3 * ((k as f64 * 0.618_034).fract() - 0.5);
+                (1..=10)
+                    .map(|h| (TAU * h as f64 * 25.0 * theta).cos() / h as f64)
+                    .sum::<f64>()
+                    + noise
+            })
+            .collect()
+    }
+
+    #[test]
+    fn mesh_line_sharpness_rewards_the_resampling_that_sharpens_the_lines() {
+        let (fs, df) = (512.0, 512.0 / 25_600.0);
+        let mut planner = SpectrumPlanner::new();
+        let steady = power_spectra(&[mesh_signal(0.0)], fs, &mut planner);
+        let wobbly = power_spectra(&[mesh_signal(0.01)], fs, &mut planner);
+        let mesh_hz = [25.0 * 35.0 / 60.0];
+        let sharpened = mesh_line_sharpness(&wobbly, &steady, df, fs, &mesh_hz);
+        let smeared = mesh_line_sharpness(&steady, &wobbly, df, fs, &mesh_hz);
+        assert!(sharpened > 1.0, "{sharpened}");
+        assert!(smeared < -1.0, "{smeared}");
+        assert_eq!(mesh_line_sharpness(&steady, &steady, df, fs, &mesh_hz), 0.0);
+    }
 }
