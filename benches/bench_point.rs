@@ -1,8 +1,8 @@
 //! Issues 3 and 13: 50 s of the bench point (35 r/min) simulated and
 //! synthesised to a 512 Hz triaxial recording. Healthy and faulty (gear 3,
-//! degree 0.4): the default plan (forces at 4096 Hz, rtol 1e-6, full
-//! integration: what the committed fixtures are made with), the same with
-//! the periodic shortcut (`BenchRecordingOptions::periodic_shortcut`), the
+//! degree 0.4): the full integration (forces at 4096 Hz, rtol 1e-6: what
+//! the committed fixtures are made with), the default plan, which adds the
+//! periodic shortcut (`BenchRecordingOptions::periodic_shortcut`), the
 //! simulation alone both ways, and the cheaper settings whose accuracy
 //! `tests/fixtures_recording.rs` measures. The plan (filters) is built
 //! once, outside the timing, as a caller running many models would.

@@ -175,5 +175,92 @@ fn bench_point(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, bench_comparison, bench_point);
+/// ode_solvers' Dopri5 on issue 13's bench case: 50 s at 35 r/min, the
+/// dimensionless model at rtol = atol = [`SYNTHESIS_RTOL`] (ours: the same
+/// in b1 units), dense output every 1/4096 s (the synthesis force grid),
+/// restarted at every pulse edge when faulty (it cannot land on them
+/// otherwise), stiffness detection off (the step sits on the stability
+/// boundary, where its detector would stop the run). Integration alone,
+/// against our whole `gearfault simulate -o` process (docs/model.md,
+/// "Speed"). The error is the final state's against our rtol-1e-10 run.
+fn bench_point_ode_solvers(c: &mut Criterion) {
+    fn run(
+        d: &DimensionlessGearModel,
+        q0: [f64; 4],
+        tau_end: f64,
+        dtau: f64,
+    ) -> ([f64; 4], (u64, u64, u64), usize) {
+        let mut edges = vec![0.0];
+        let mut t = 0.0;
+        while let Some(e) = d.next_discontinuity(t) {
+            if e >= tau_end {
+                break;
+            }
+            edges.push(e);
+            t = e;
+        }
+        edges.push(tau_end);
+        let mut y = Vector4::new(q0[0], q0[1], q0[2], q0[3]);
+        let (mut work, mut samples) = ((0, 0, 0), 0);
+        for w in edges.windows(2) {
+            let mut s = OdeDopri5::from_param(
+                Wrapped(d),
+                w[0],
+                w[1],
+                dtau,
+                y,
+                SYNTHESIS_RTOL,
+                SYNTHESIS_RTOL,
+                0.9,
+                0.04,
+                0.2,
+                10.0,
+                w[1] - w[0],
+                0.0,
+                u32::MAX,
+                u32::MAX,
+                OutputType::Dense,
+            );
+            let st = s.integrate().unwrap();
+            y = *s.y_out().last().unwrap();
+            samples += s.y_out().len();
+            work.0 += st.accepted_steps as u64;
+            work.1 += st.rejected_steps as u64;
+            work.2 += st.num_eval as u64;
+        }
+        ([y[0], y[1], y[2], y[3]], work, samples)
+    }
+    for fault in [false, true] {
+        let m = model(0.0, fault, Some(35.0));
+        let d = m.dimensionless();
+        let wh = m.time_scale_rad_per_s();
+        let q0 = d.scale_state(&m, &m.static_equilibrium());
+        let tau_end = 50.0 * wh;
+        let dtau = wh / 4096.0;
+        let mut r = Dopri5::new(
+            &d,
+            0.0,
+            q0,
+            StepperOptions::new(Tolerances::uniform(1e-10, 1e-10)),
+        )
+        .unwrap();
+        r.advance_to(tau_end).unwrap();
+        let (q, w, samples) = run(&d, q0, tau_end, dtau);
+        eprintln!(
+            "bench point 50 s, 35 r/min, fault {fault}, tol {SYNTHESIS_RTOL:e}: ode_solvers Dopri5 steps {} rejected {} rhs {} ({samples} dense samples) final-state err {:.2e} b1 against rtol 1e-10",
+            w.0, w.1, w.2, max_err(&q, r.state())
+        );
+        c.bench_function(
+            &format!("bench_point_50s_fault_{fault}_ode_solvers"),
+            |bch| bch.iter(|| run(black_box(&d), q0, tau_end, dtau)),
+        );
+    }
+}
+
+criterion_group!(
+    benches,
+    bench_comparison,
+    bench_point,
+    bench_point_ode_solvers
+);
 criterion_main!(benches);

@@ -912,7 +912,7 @@ fn simulate<'py>(
         noise_rms,
         snr_db,
         seed,
-        periodic_shortcut: false,
+        no_periodic_shortcut: false,
     };
     enum Out {
         Recording(Recording),

@@ -444,6 +444,35 @@ fn bench_point_rate_and_tolerance_effect() {
     }
 }
 
+/// The default recording (periodic shortcut) against the full integration
+/// (`periodic_shortcut: false`, what the committed fixtures are made with)
+/// at the bench point, noise off, 12 s (the faulty forcing period is 4.1 s,
+/// so the shortcut tiles from ~4.4 s): within 1e-4 m/s^2 (measured 50 s:
+/// 3.8e-6 healthy, 1.4e-5 faulty; the bench noise is 0.005 m/s^2), and
+/// only the shortcut's files say so in their metadata.
+#[test]
+fn periodic_shortcut_recording_matches_the_full_integration() {
+    for degree in [0.0, 0.4] {
+        let m = bench_model(35.0, degree);
+        let mut o = options(NoiseSpec::Off);
+        o.duration_s = 12.0;
+        assert!(o.periodic_shortcut, "on by default");
+        let fast = record(&m, &o);
+        o.periodic_shortcut = false;
+        let full = record(&m, &o);
+        let diff = fast
+            .channels
+            .iter()
+            .zip(&full.channels)
+            .flat_map(|(a, b)| a.samples.iter().zip(&b.samples).map(|(p, q)| (p - q).abs()))
+            .fold(0.0, f64::max);
+        eprintln!("degree {degree}: shortcut vs full max {diff:.2e} m/s^2");
+        assert!(diff < 1e-4, "degree {degree}: {diff} m/s^2");
+        assert_eq!(metadata(&fast, "periodic_shortcut"), "true");
+        assert!(full.metadata.iter().all(|(k, _)| k != "periodic_shortcut"));
+    }
+}
+
 /// Diagnostic for the notes: CPU time (not wall time: the machine is
 /// shared) of one 50 s bench-point recording, from /proc/thread-self/stat
 /// (utime + stime, clock ticks of 10 ms) over 20 runs.

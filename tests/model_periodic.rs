@@ -108,7 +108,7 @@ mod sweep {
     /// point's classification as the full integration gives it, saves
     /// steps where the orbit is periodic, and changes nothing, bit for bit,
     /// where it is not. (Marginal points near bifurcations can change:
-    /// docs/model-speed.md lists the 17 of the 500-point sweep.)
+    /// docs/model.md, "Speed", lists the 17 of the 500-point sweep.)
     #[test]
     fn shortcut_keeps_every_class_and_skips_only_periodic_work() {
         let params = ModelParams::from_gearbox(&Gearbox::seed_bench()).unwrap();

@@ -63,11 +63,14 @@ pub struct Flags {
     /// Internal force rate over the recording rate (recordings only).
     #[arg(long, value_name = "N", default_value_t = DEFAULT_INTERNAL_RATE_FACTOR)]
     pub force_rate_factor: usize,
-    /// Evaluate the steady state from one forcing period once the response
-    /// repeats (recordings only; within the integrator's error of the full
-    /// run, not bit-identical to it).
+    /// Integrate the whole recording instead of evaluating the steady state
+    /// from one stored forcing period once the response repeats (recordings
+    /// only; the default shortcut falls back to the full integration by
+    /// itself when the response does not repeat, and is within the
+    /// integrator's error of the full run, not bit-identical to it; the
+    /// committed fixtures are made with this flag).
     #[arg(long)]
-    pub periodic_shortcut: bool,
+    pub no_periodic_shortcut: bool,
     /// Sensor noise rms, m/s^2 (recordings only).
     #[arg(long, value_name = "RMS", conflicts_with = "snr_db")]
     pub noise_rms: Option<f64>,
@@ -171,7 +174,7 @@ pub fn recording_plan(args: &Flags, gearbox: &Gearbox) -> Result<RecordingPlan, 
         duration_s: args.duration,
         transient_s: args.transient,
         internal_rate_factor: args.force_rate_factor,
-        periodic_shortcut: args.periodic_shortcut,
+        periodic_shortcut: !args.no_periodic_shortcut,
         rtol: args.rtol.unwrap_or(crate::model::SYNTHESIS_RTOL),
         synthesis: SynthesisOptions {
             output_rate_hz: args.rate,

@@ -114,7 +114,7 @@ pub struct BifurcationOptions {
     /// or point count, all marginal ones (slowly contracting orbits near
     /// bifurcations at Omega1 0.34-0.42, the quasi-periodic band 1.29-1.34)
     /// whose classification moves with a 1e-4 b1 perturbation of the
-    /// record's start (`benches/bifurcation.rs`, docs/model-speed.md).
+    /// record's start (`benches/bifurcation.rs`, docs/model.md "Speed").
     pub periodic_shortcut: bool,
 }
 

@@ -57,9 +57,15 @@ pub struct BenchRecordingOptions {
     /// sampling interval instead of the point value, see [`RecordingPlan::run`].
     pub edge_averaging: bool,
     /// Evaluate the steady state from one stored forcing period when the
-    /// response repeats ([`observe_on_grid_periodic`]; default false: the
-    /// committed fixtures are made by the full integration, which this
-    /// changes within the integrator's error, not bit for bit).
+    /// response repeats ([`observe_on_grid_periodic`]; default true). A
+    /// response that does not repeat within
+    /// [`super::simulate::PERIODICITY_TOLERANCE`] (chaos, quasi-periodic
+    /// orbits, long transients) is integrated in full by the same call.
+    /// The result is within the integrator's error of the full integration
+    /// (false), not bit-identical to it: the committed fixtures
+    /// (fixtures/sim/generate.sh, `--no-periodic-shortcut`) are made by the
+    /// full integration. At the bench point it cuts the integrator's steps
+    /// 30x healthy, 9x faulty (docs/model.md, "Speed").
     pub periodic_shortcut: bool,
     /// Output rate, noise, seed, projection and anti-alias options
     /// (defaults: the sensor path's rate and noise, seed 0).
@@ -74,7 +80,7 @@ impl Default for BenchRecordingOptions {
             internal_rate_factor: DEFAULT_INTERNAL_RATE_FACTOR,
             rtol: SYNTHESIS_RTOL,
             edge_averaging: true,
-            periodic_shortcut: false,
+            periodic_shortcut: true,
             synthesis: SynthesisOptions::default(),
         }
     }
@@ -186,8 +192,28 @@ impl RecordingPlan {
         let fault_stage = model.fault_stage().unwrap_or(1);
         let backlash_m = model.params().stages[fault_stage].half_backlash_m;
         let mut next = 0;
+        // With the shortcut every later sample is evaluated on the stored
+        // orbit and half the work left is the two sin_cos of the forces:
+        // advance the mesh angles by rotation instead, re-evaluated every
+        // ANGLE_RESYNC_SAMPLES samples (and after any gap) so the rotation's
+        // round-off (~1e-16 per sample) stays below 1e-12. The full path
+        // keeps one sin_cos per stage and sample (the committed fixtures).
+        let shortcut = self.options.periodic_shortcut;
+        let rotation = model.mesh_angle_sin_cos(self.grid.step_s);
+        let mut angles: Option<(usize, [(f64, f64); 2])> = None;
         let observe = |i: usize, t: f64, y: &[f64; 4]| {
-            let [a, b] = model.mesh_forces_n(t, y);
+            let [a, b] = if shortcut {
+                let a = match angles {
+                    Some((j, a)) if j + 1 == i && i % ANGLE_RESYNC_SAMPLES != 0 => {
+                        rotate_angles(&a, &rotation)
+                    }
+                    _ => model.mesh_angle_sin_cos(t),
+                };
+                angles = Some((i, a));
+                model.mesh_forces_from_angles_n(t, &a, y)
+            } else {
+                model.mesh_forces_n(t, y)
+            };
             f12[i] = a;
             f34[i] = b;
             if let Some(edge) = edges.get_mut(next) {
@@ -299,12 +325,31 @@ impl RecordingPlan {
             ),
             kv("axial_coupling", self.sensor.axial_coupling.to_string()),
         ];
-        // Only when on, so the full path's files keep their header.
+        // Only when on, so the full integration's files (the committed
+        // fixtures) keep their header.
         if self.options.periodic_shortcut {
             out.push(kv("periodic_shortcut", "true".to_string()));
         }
         out
     }
+}
+
+/// Samples between exact re-evaluations of the mesh angles in
+/// [`RecordingPlan::run`]'s shortcut path (dimensionless): 4096 rotations
+/// accumulate ~4096 x 1.1e-16 = 5e-13 of round-off in sin and cos: a
+/// relative stiffness error of eps 5e-13, ~1e-11 N of the bench's ~70 N
+/// static mesh force, far below the integrator's 2.4e-3 N at
+/// [`SYNTHESIS_RTOL`].
+const ANGLE_RESYNC_SAMPLES: usize = 4096;
+
+/// `(sin, cos)` of both mesh angles advanced by the angles whose `(sin,
+/// cos)` is `rotation` (angle addition).
+#[inline]
+fn rotate_angles(angles: &[(f64, f64); 2], rotation: &[(f64, f64); 2]) -> [(f64, f64); 2] {
+    [0, 1].map(|s| {
+        let ((sn, cs), (sr, cr)) = (angles[s], rotation[s]);
+        (sn * cr + cs * sr, cs * cr - sn * sr)
+    })
 }
 
 /// A fault-pulse edge and the force sample nearest to it.

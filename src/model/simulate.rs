@@ -298,6 +298,17 @@ pub const PERIODICITY_TOLERANCE: f64 = 1e-5;
 /// the transient by one forcing period.
 pub const PERIODIC_INITIAL_TRANSIENT_T1: f64 = 20.0;
 
+/// Cap on the transient before the first periodicity check of
+/// [`observe_on_grid_periodic`], s: at low speed 20 T1 is long (1.4 s at
+/// 35 r/min) against the decay of the start-up from static equilibrium
+/// (time constant ~10 ms on the bench, 1/(zeta w) with zeta ~0.05 at
+/// 335 Hz: the note of `model::recording`), and a faulty run must
+/// integrate the transient plus one forcing period (60 T1) before it can
+/// tile. 0.25 s is 25 time constants (e^-25 ~ 1e-11). The return check
+/// guards the result either way: a residual transient fails it and costs
+/// one more period.
+pub const PERIODIC_INITIAL_TRANSIENT_MAX_S: f64 = 0.25;
+
 /// How [`observe_on_grid_periodic`] produced its samples.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PeriodicRun {
@@ -314,7 +325,8 @@ pub struct PeriodicRun {
 }
 
 /// [`observe_on_grid`] with the periodic shortcut: after a transient of
-/// [`PERIODIC_INITIAL_TRANSIENT_T1`], one forcing period `P` is integrated
+/// [`PERIODIC_INITIAL_TRANSIENT_T1`] (at most
+/// [`PERIODIC_INITIAL_TRANSIENT_MAX_S`]), one forcing period `P` is integrated
 /// and its dense-output steps kept; when the state returns within
 /// [`PERIODICITY_TOLERANCE`], every later sample `t_i` gets the stored
 /// orbit's state at its phase `t0 + (t_i - t0) mod P` (the state is
@@ -363,7 +375,9 @@ where
     };
     let mut next = 0usize;
     let mut steps = 0u64;
-    let t_init = (PERIODIC_INITIAL_TRANSIENT_T1 * model.mesh_period_s(0)).max(grid.start_s);
+    let t_init = (PERIODIC_INITIAL_TRANSIENT_T1 * model.mesh_period_s(0))
+        .min(PERIODIC_INITIAL_TRANSIENT_MAX_S)
+        .max(grid.start_s);
     // The shortcut pays when at least two periods remain after the transient.
     let budget = t_init + 0.5 * (end - t_init);
     if t_init + 2.0 * p <= end {
@@ -479,12 +493,21 @@ fn tile<F>(
     let last = segments.len() - 1;
     let mut k = 0usize;
     let mut y = [0.0; 4];
+    // Whole periods between t0 and the current sample: counted as the
+    // phase wraps (the grid step is below p), not by a floor and a
+    // division per sample.
+    let mut wraps = ((grid.time_s(first) - t0) / p).floor().max(0.0);
     for i in first..grid.len {
         let t = grid.time_s(i);
-        let rel = t - t0;
-        let tau = t0 + (rel - (rel / p).floor() * p).clamp(0.0, p);
-        if tau < segments[k].t_start {
+        let mut tau = t - wraps * p;
+        while tau > t0 + p {
+            wraps += 1.0;
+            tau = t - wraps * p;
             // The phase wrapped: search from the start of the period.
+            k = 0;
+        }
+        let tau = tau.clamp(t0, t0 + p);
+        if tau < segments[k].t_start {
             k = segments.partition_point(|s| s.t_end < tau).min(last);
         }
         while k < last && segments[k].t_end < tau {

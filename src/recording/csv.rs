@@ -1150,16 +1150,64 @@ fn time_rate_hz(
     Ok(rate.is_finite().then_some(rate))
 }
 
-/// Shortest text that parses back to exactly `x` (Rust's `Display` and
-/// `LowerExp` both print the shortest round-trip digits); exponent form for
-/// very small and very large magnitudes to keep cells short.
+/// Shortest text that parses back to exactly `x`, as Rust's `Display`
+/// prints it for magnitudes in [1e-5, 1e16) and 0, and as `LowerExp` does
+/// outside (exponent form keeps very small and very large cells short).
+///
+/// Formatted by `ryu` where its text is std's (the same shortest
+/// round-trip digits, ~3x faster: CSV output of a 50 s recording spent a
+/// fifth of `simulate -o` in std's formatting). Ryu prints decimal notation
+/// exactly for decimal exponents in [-5, 16] (`0.00001` up to
+/// `1234567890123456.0`) and `1.5e-7` / `1e16` outside, which is std's
+/// split at 1e-5 and 1e16; its `.0` on whole numbers is cut. The two differ
+/// only on exact ties, when `x` lies exactly halfway between the two
+/// nearest shortest candidates (ryu rounds the digit to even, std up), which
+/// needs an exact decimal value of at most 18 significant digits: such `x`
+/// ([`may_be_a_shortest_tie`]: whole numbers, short binary fractions as
+/// 1 + 2^-17) go to std. Simulated and measured samples have full 53-bit
+/// significands, whose exact values have tens of digits, and take ryu
+/// (`format_f64_matches_std` checks both on 400k values and the ties).
 pub fn format_f64(x: f64, out: &mut String) {
-    let a = x.abs();
-    if a == 0.0 || (1e-5..1e16).contains(&a) {
-        let _ = write!(out, "{x}");
-    } else {
-        let _ = write!(out, "{x:e}");
+    if !x.is_finite() || may_be_a_shortest_tie(x) {
+        let a = x.abs();
+        if a == 0.0 || (1e-5..1e16).contains(&a) {
+            let _ = write!(out, "{x}");
+        } else {
+            let _ = write!(out, "{x:e}");
+        }
+        return;
     }
+    let mut buffer = ryu::Buffer::new();
+    let s = buffer.format_finite(x);
+    out.push_str(s.strip_suffix(".0").unwrap_or(s));
+}
+
+/// Whether the exact decimal value of finite `x` may have at most 19
+/// significant digits (one more than the at most 17 of a shortest
+/// round-trip text, plus a digit of margin for the estimate), so that it
+/// can sit exactly halfway between two shortest candidates. `x = m 2^-j`
+/// with `m` odd has the exact value `m 5^j 10^-j`, of about
+/// `log10(m) + j log10(5)` digits; whole numbers (`j <= 0`) count as
+/// possible ties. Zero counts too (std prints it).
+fn may_be_a_shortest_tie(x: f64) -> bool {
+    const FRACTION_BITS: u32 = 52;
+    const EXPONENT_BIAS: i64 = 1075; // 1023 + 52: x = significand 2^(e - 1075)
+    const LOG10_5: f64 = 1.0 - std::f64::consts::LOG10_2;
+    let bits = x.to_bits();
+    let fraction = bits & ((1u64 << FRACTION_BITS) - 1);
+    let biased = ((bits >> FRACTION_BITS) & 0x7ff) as i64;
+    let significand = if biased == 0 {
+        fraction
+    } else {
+        fraction | (1u64 << FRACTION_BITS)
+    };
+    if significand == 0 {
+        return true;
+    }
+    let zeros = significand.trailing_zeros();
+    let odd_bits = 64 - significand.leading_zeros() - zeros;
+    let j = EXPONENT_BIAS - biased.max(1) - i64::from(zeros);
+    j <= 0 || f64::from(odd_bits) * std::f64::consts::LOG10_2 + j as f64 * LOG10_5 <= 19.0
 }
 
 /// Quotes a header cell when it would not read back as the same name.
@@ -1270,6 +1318,65 @@ pub fn to_bytes(recording: &Recording, delimiter: u8) -> Vec<u8> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The std formatting `format_f64` replaced (Display inside [1e-5, 1e16)
+    /// and for 0, LowerExp outside).
+    fn format_f64_std(x: f64) -> String {
+        let a = x.abs();
+        if a == 0.0 || (1e-5..1e16).contains(&a) {
+            format!("{x}")
+        } else {
+            format!("{x:e}")
+        }
+    }
+
+    #[test]
+    fn format_f64_matches_std() {
+        let mut edges = vec![
+            0.0,
+            -0.0,
+            1.0,
+            -3.0,
+            0.1,
+            1e-5,
+            1e-5f64.next_down(),
+            1e-5f64.next_up(),
+            1e16,
+            1e16f64.next_down(),
+            1e15,
+            123456789012345.6,
+            5e-324,
+            f64::MIN_POSITIVE,
+            f64::MAX,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+            0.00001234,
+            2.5e-7,
+            // Exact ties between two shortest candidates (ryu and std round
+            // them differently): 1 + 2^-17 = 1.00000762939453125.
+            1.0 + 2f64.powi(-17),
+            f64::from_bits(0x42ee_fd01_0aa2_00b4),
+            12.001953125,
+        ];
+        // Random bit patterns (every exponent) and random values at the
+        // magnitudes recordings hold, from a fixed LCG seed.
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        for _ in 0..200_000 {
+            state = state
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            edges.push(f64::from_bits(state));
+            let u = (state >> 11) as f64 / (1u64 << 53) as f64;
+            edges.push((u - 0.5) * 10f64.powi((state % 24) as i32 - 8));
+        }
+        let mut out = String::new();
+        for x in edges {
+            out.clear();
+            format_f64(x, &mut out);
+            assert_eq!(out, format_f64_std(x), "bits {:#x}", x.to_bits());
+        }
+    }
 
     #[test]
     fn cells_parse() {
