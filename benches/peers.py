@@ -4,7 +4,7 @@ fixed-step RK4 and in SciPy's DOP853, on the work the Rust benches time
 (benches/bench_point.rs, benches/bifurcation.rs). Not run by the tests.
 
     python3 -m venv .venv && .venv/bin/pip install numpy scipy numba
-    .venv/bin/python benches/peers.py [--skip-scipy]
+    .venv/bin/python benches/peers.py [--skip-scipy | --sweep-only | --once DEGREE]
 
 Prints, per method: CPU time (process_time, best of REPEATS after a
 warm-up, so numba's compile time is excluded; the machine is shared), steps, rejected steps, RHS evaluations, and the
@@ -288,8 +288,24 @@ def bench_sweep(p, points=100):
           f"w_h dt <= {SWEEP_WH_DT}: {total:.2f} s CPU, {steps} steps, 0 rejected, {4 * steps} rhs")
 
 
+def once(p, degree):
+    """One numba RK4 bench-point run and nothing else, for timing numba as a
+    whole process (interpreter, imports, cached compile, run) against
+    `gearfault simulate -o`: `/usr/bin/time python benches/peers.py --once 0.4`."""
+    n = int(DURATION_S * FORCE_RATE_HZ)
+    wm = speeds(p, rpm=RPM)
+    t2 = 2 * math.pi / wm[1]
+    period = p["z"][2] * t2 if degree > 0 else 0.0
+    _, steps = rk4_forces(p["y0"], p["par"], wm, degree * p["par"][1], period, t2,
+                          1.0 / FORCE_RATE_HZ, n, RK4_STEPS_PER_SAMPLE)
+    print(f"numba RK4 once, degree {degree}: {steps} steps")
+
+
 def main():
     p = load()
+    if "--once" in sys.argv:
+        once(p, float(sys.argv[sys.argv.index("--once") + 1]))
+        return
     if "--sweep-only" not in sys.argv:
         bench_point(p, "--skip-scipy" in sys.argv)
     bench_sweep(p)

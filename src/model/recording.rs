@@ -65,7 +65,7 @@ pub struct BenchRecordingOptions {
     /// (false), not bit-identical to it: the committed fixtures
     /// (fixtures/sim/generate.sh, `--no-periodic-shortcut`) are made by the
     /// full integration. At the bench point it cuts the integrator's steps
-    /// 30x healthy, 9x faulty (docs/model.md, "Speed").
+    /// 88x healthy, 11x faulty (50 s at 35 r/min; docs/model.md, "Speed").
     pub periodic_shortcut: bool,
     /// Output rate, noise, seed, projection and anti-alias options
     /// (defaults: the sensor path's rate and noise, seed 0).
@@ -204,7 +204,7 @@ impl RecordingPlan {
         let observe = |i: usize, t: f64, y: &[f64; 4]| {
             let [a, b] = if shortcut {
                 let a = match angles {
-                    Some((j, a)) if j + 1 == i && i % ANGLE_RESYNC_SAMPLES != 0 => {
+                    Some((j, a)) if j + 1 == i && !i.is_multiple_of(ANGLE_RESYNC_SAMPLES) => {
                         rotate_angles(&a, &rotation)
                     }
                     _ => model.mesh_angle_sin_cos(t),
