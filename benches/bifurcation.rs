@@ -6,7 +6,9 @@
 //! healthy + faulty x 1600 T1, one thread; compare benches/peers.py's numba
 //! RK4), and single orbit analyses at MODEL.md's full lengths. One timed
 //! run each (seconds, too long for criterion's sampling):
-//! `cargo bench --bench bifurcation`.
+//! `cargo bench --bench bifurcation`. `BIFURCATION_ULP=1` adds the default
+//! sweep with the input torque one ulp up, to count the points a last-bit
+//! perturbation reclassifies.
 
 use gearfault::gearbox::Gearbox;
 use gearfault::model::bifurcation::{bifurcation_sweep, BifurcationOptions, BifurcationPoint};
@@ -116,6 +118,16 @@ fn main() {
     );
     let full = sweep(&params, &options, "bifurcation");
     compare(&full, &fast);
+    if std::env::var_os("BIFURCATION_ULP").is_some() {
+        // How many points a last-bit change moves, for comparison with the
+        // shortcut's: the input torque one ulp up (load and equilibrium
+        // change by ~1e-16 relative), as any reordering of the right-hand
+        // side's arithmetic would perturb the trajectories.
+        let mut nudged = params.clone();
+        nudged.input_torque_n_m = nudged.input_torque_n_m.next_up();
+        let perturbed = sweep(&nudged, &options, "bifurcation, input torque + 1 ulp");
+        compare(&full, &perturbed);
+    }
     let one_core = rayon::ThreadPoolBuilder::new()
         .num_threads(1)
         .build()
