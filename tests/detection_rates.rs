@@ -856,7 +856,6 @@ fn target_false_alarms_healthy_eccentricity() {
 }
 
 #[test]
-#[ignore = "fails: 2 of 24 healthy recordings with a speed wobble up to 1 % called FAULT (11 while the tracker fitted every shaft order as synchronous), one of them with the true angle too (wobble_false_alarms_with_the_true_angle: the housing resonance turns the wobble into AM), the other not tracked (no mesh harmonic strong enough); target 1 %"]
 fn target_false_alarms_healthy_wobble() {
     check_false_alarms(12, "wobble", Confounders::NONE, WOBBLE);
 }
@@ -867,7 +866,7 @@ fn target_false_alarms_healthy_ramp() {
 }
 
 #[test]
-#[ignore = "fails: 4 of 24 healthy recordings with every confounder and a wobble called FAULT, none with the true angle: one not tracked, three tracked with a 9-29 % larger swing than the true one (the confounders bias the phase estimate); target 1 %"]
+#[ignore = "fails: 4 of 24 healthy recordings with every confounder and a wobble called FAULT, none with the true angle: all four tracked with a 9-46 % larger swing than the true one (the confounders bias the phase estimate); target 1 %"]
 fn target_false_alarms_healthy_all_confounders() {
     check_false_alarms(2, "all confounders + wobble", Confounders::ALL, WOBBLE);
 }
@@ -964,7 +963,9 @@ fn rates_table() {
 }
 
 /// Prints, for the healthy recordings of the fast checks that are called
-/// FAULT, every evidence item whose corrected p-value is significant:
+/// FAULT, every evidence item whose corrected p-value is significant, and
+/// for every recording the reported-only items (TSA, demodulation) with
+/// p < 1e-3:
 /// `GF_EXPLAIN=pink cargo test --release --test detection_rates -- --ignored explain --nocapture`
 /// (`GF_EXPLAIN` one of clean, knocks, bearing, mains, drift, pink, ecc,
 /// wobble, all: every confounder and a wobble).
@@ -1008,6 +1009,12 @@ fn explain_false_alarms() {
             },
         )
         .unwrap();
+        for e in d.diagnostic_evidence.iter().filter(|e| e.p_value < 1e-3) {
+            println!(
+                "   reported only, seed {seed}: {:?} {} {} gear {:?}: x={:.2} p={:.2e}",
+                e.kind, e.shaft, e.statistic_name, e.gear, e.excess_sd, e.p_value
+            );
+        }
         if d.verdict == Verdict::Fault {
             println!("seed {seed} snr {:?}: {}", options.snr_db, d.reason);
             for (e, it) in d.evidence.iter().zip(&d.fusion.items) {

@@ -92,7 +92,11 @@ fn phase_pulse_sidebands_survive_the_resampling() {
     let cst = constant.channels();
     let f_in = mean_rpm / 60.0;
     let mesh = STAGE_ORDERS[1] * f_in;
-    for k in [-2.0, -1.0, 1.0, 2.0] {
+    // Orders 3 and 4, the lowest the comb reads: slower synchronous
+    // changes (orders 1 and 2 of the intermediate shaft, 0.42 and 0.83
+    // input orders) are followed as speed (gearfault::tracking::phase,
+    // MIN_FITTED_INPUT_ORDER).
+    for k in [-4.0, -3.0, 3.0, 4.0] {
         let f = mesh + k * INTERMEDIATE_ORDER * f_in;
         let (a_res, a_const) = (peak(&res[0], ramp.fs_hz, f), peak(&cst[0], ramp.fs_hz, f));
         eprintln!("sideband {k:+}: resampled {a_res:.4}, constant {a_const:.4}");

@@ -306,7 +306,7 @@ pub struct Diagnosis {
 /// where `--denoise` plugs in [`crate::denoise`]. `None`: the raw samples.
 pub type Preprocess<'a> = Option<&'a dyn Fn(&[f64]) -> Vec<f64>>;
 
-/// A mesh harmonic counts in [`mesh_line_sharpness`] when its peak, in
+/// A mesh harmonic counts in [`mesh_line_log_ratios`] when its peak, in
 /// either spectrum compared, is at least this many times the spectrum's
 /// median power (dimensionless): a noise bin, exponential with the
 /// median at `ln 2` of its mean, exceeds it with probability
@@ -314,7 +314,7 @@ pub type Preprocess<'a> = Option<&'a dyn Fn(&[f64]) -> Vec<f64>>;
 pub const SHARPNESS_LINE_FACTOR: f64 = 10.0;
 
 /// Highest frequency, as a fraction of the sample rate, of the mesh
-/// harmonics compared by [`mesh_line_sharpness`]: a recorder's anti-alias
+/// harmonics compared by [`mesh_line_log_ratios`]: a recorder's anti-alias
 /// passband edge (delta-sigma converters pass to about 0.45 fs).
 pub const SHARPNESS_MAX_FRACTION: f64 = 0.45;
 
@@ -340,26 +340,31 @@ fn power_spectra<S: AsRef<[f64]>>(
         .collect()
 }
 
-/// How much sharper the mesh lines are in `after` than in `before` (per-
-/// channel power spectra of equal length at resolution `df_hz`): the sum,
-/// over channels and over every harmonic of every mesh fundamental in
-/// `mesh_hz` below [`SHARPNESS_MAX_FRACTION`] of `fs` that is a line in
-/// either ([`SHARPNESS_LINE_FACTOR`]), of the log ratio of its peak power
-/// within one bin of its expected place. Used to check that an estimated
-/// speed profile concentrates the lines it should: resampling a machine
-/// whose speed varied sharpens every mesh harmonic, the high ones most (a
-/// speed change of `a` moves harmonic `h` by `h a`); a spurious profile of
-/// a constant-speed recording smears them. Every line counts by its
-/// relative gain, so a small wobble, which barely moves the strongest
-/// (lowest) lines, is judged by the higher harmonics it does smear.
-fn mesh_line_sharpness(
+/// One-sided significance at which [`mesh_lines_sharpened`] accepts that a
+/// resampling sharpened the mesh lines (dimensionless): the recording-level
+/// false-alarm rate of the verdict, so a spurious profile of a
+/// constant-speed recording is kept at most this often.
+pub const SHARPENING_ALPHA: f64 = 0.01;
+
+/// Largest line count for which the signed-rank null is enumerated
+/// exactly; above it the normal approximation (with continuity
+/// correction) is within 1e-4 of the exact tail at 1 %.
+const SIGNED_RANK_EXACT_MAX: usize = 40;
+
+/// Per-line log ratios `ln(after / before)` of the mesh-line peaks: over
+/// channels (per-channel power spectra of equal length at resolution
+/// `df_hz`) and every harmonic of every mesh fundamental in `mesh_hz` below
+/// [`SHARPNESS_MAX_FRACTION`] of `fs` that is a line in either spectrum
+/// ([`SHARPNESS_LINE_FACTOR`]), the peak power within one bin of its
+/// expected place.
+fn mesh_line_log_ratios(
     before: &[Vec<f64>],
     after: &[Vec<f64>],
     df_hz: f64,
     fs: f64,
     mesh_hz: &[f64],
-) -> f64 {
-    let mut gain = 0.0;
+) -> Vec<f64> {
+    let mut ratios = Vec::new();
     for (b, a) in before.iter().zip(after) {
         let n = b.len().min(a.len());
         if n < 8 {
@@ -391,13 +396,87 @@ fn mesh_line_sharpness(
                     && pb > 0.0
                     && pa > 0.0
                 {
-                    gain += (pa / pb).ln();
+                    ratios.push((pa / pb).ln());
                 }
                 h += 1.0;
             }
         }
     }
-    gain
+    ratios
+}
+
+/// One-sided p-value of Wilcoxon's signed-rank test that `x` is centred
+/// above zero (zeros dropped, ties given their mean rank): small when most
+/// values, and the largest ones, are positive. Exact by enumerating the
+/// null distribution of the rank sum for up to [`SIGNED_RANK_EXACT_MAX`]
+/// values (ties then use the floor of the mean ranks, a conservative
+/// rounding), normal beyond. Written here: statrs has no signed-rank
+/// distribution, and the enumeration is a dozen lines.
+fn signed_rank_p_above_zero(x: &[f64]) -> f64 {
+    let mut v: Vec<f64> = x
+        .iter()
+        .copied()
+        .filter(|d| *d != 0.0 && d.is_finite())
+        .collect();
+    let n = v.len();
+    if n == 0 {
+        return 1.0;
+    }
+    v.sort_by(|a, b| a.abs().total_cmp(&b.abs()));
+    // Mean ranks of ties in |x|.
+    let mut w_plus = 0.0;
+    let mut i = 0;
+    while i < n {
+        let mut j = i;
+        while j + 1 < n && v[j + 1].abs() == v[i].abs() {
+            j += 1;
+        }
+        let rank = 0.5 * ((i + 1) + (j + 1)) as f64;
+        w_plus += v[i..=j].iter().filter(|d| **d > 0.0).count() as f64 * rank;
+        i = j + 1;
+    }
+    if n <= SIGNED_RANK_EXACT_MAX {
+        // counts[s] = number of sign patterns with rank sum s.
+        let max_sum = n * (n + 1) / 2;
+        let mut counts = vec![0.0f64; max_sum + 1];
+        counts[0] = 1.0;
+        for r in 1..=n {
+            for s in (r..=max_sum).rev() {
+                counts[s] += counts[s - r];
+            }
+        }
+        let total = 2f64.powi(n as i32);
+        let from = w_plus.floor() as usize;
+        counts[from.min(max_sum)..].iter().sum::<f64>() / total
+    } else {
+        use statrs::distribution::{ContinuousCDF, Normal};
+        let nf = n as f64;
+        let mean = nf * (nf + 1.0) / 4.0;
+        let sd = (nf * (nf + 1.0) * (2.0 * nf + 1.0) / 24.0).sqrt();
+        let z = (w_plus - 0.5 - mean) / sd;
+        Normal::new(0.0, 1.0).map_or(1.0, |d| d.sf(z))
+    }
+}
+
+/// Whether resampling sharpened the mesh lines of `before` into `after`:
+/// the log ratios of [`mesh_line_log_ratios`] are centred above zero by a
+/// one-sided signed-rank test at [`SHARPENING_ALPHA`]. Resampling a
+/// machine whose speed varied sharpens every mesh harmonic, the high ones
+/// most (a speed change of `a` moves harmonic `h` by `h a`); a spurious
+/// profile of a constant-speed recording, or one that followed a single
+/// mesh's modulation (a fault) as if it were speed, smears the other
+/// lines. Each line counts by its rank, so a small wobble, which barely
+/// moves the strongest (lowest) lines, is judged by the higher harmonics
+/// it does smear, and a handful of lines cannot make the case alone.
+fn mesh_lines_sharpened(
+    before: &[Vec<f64>],
+    after: &[Vec<f64>],
+    df_hz: f64,
+    fs: f64,
+    mesh_hz: &[f64],
+) -> bool {
+    let ratios = mesh_line_log_ratios(before, after, df_hz, fs, mesh_hz);
+    signed_rank_p_above_zero(&ratios) < SHARPENING_ALPHA
 }
 
 fn combined_rms<S: AsRef<[f64]>>(channels: &[S]) -> f64 {
@@ -512,7 +591,7 @@ pub fn diagnose_with(
         None => None,
     };
     // An estimated profile is kept only when resampling to it sharpens the
-    // mesh lines (`mesh_line_sharpness`: those of a machine whose speed
+    // mesh lines (`mesh_lines_sharpened`: those of a machine whose speed
     // varied are smeared before and sharp after); a spurious profile of a
     // constant-speed recording smears them instead, and is dropped. (The
     // earlier test, the single strongest line of each channel, dropped
@@ -532,7 +611,7 @@ pub fn diagnose_with(
                     power_spectra(&r, fs, planner),
                 );
                 let df_hz = fs / n as f64;
-                mesh_line_sharpness(&before, &after, df_hz, fs, &mesh_hz) > 0.0
+                mesh_lines_sharpened(&before, &after, df_hz, fs, &mesh_hz)
             };
             trusted.then_some(r)
         }
@@ -959,16 +1038,36 @@ mod tests {
     }
 
     #[test]
-    fn mesh_line_sharpness_rewards_the_resampling_that_sharpens_the_lines() {
+    fn mesh_lines_sharpened_accepts_the_resampling_that_sharpens_the_lines() {
         let (fs, df) = (512.0, 512.0 / 25_600.0);
         let mut planner = SpectrumPlanner::new();
         let steady = power_spectra(&[mesh_signal(0.0)], fs, &mut planner);
         let wobbly = power_spectra(&[mesh_signal(0.01)], fs, &mut planner);
         let mesh_hz = [25.0 * 35.0 / 60.0];
-        let sharpened = mesh_line_sharpness(&wobbly, &steady, df, fs, &mesh_hz);
-        let smeared = mesh_line_sharpness(&steady, &wobbly, df, fs, &mesh_hz);
-        assert!(sharpened > 1.0, "{sharpened}");
-        assert!(smeared < -1.0, "{smeared}");
-        assert_eq!(mesh_line_sharpness(&steady, &steady, df, fs, &mesh_hz), 0.0);
+        assert!(mesh_lines_sharpened(&wobbly, &steady, df, fs, &mesh_hz));
+        assert!(!mesh_lines_sharpened(&steady, &wobbly, df, fs, &mesh_hz));
+        assert!(!mesh_lines_sharpened(&steady, &steady, df, fs, &mesh_hz));
+        // Three lines cannot reach 1 % (the exact tail is at least 1/8).
+        let few = [25.0 * 35.0 / 60.0 * 8.0];
+        assert!(!mesh_lines_sharpened(&wobbly, &steady, df, fs, &few));
+    }
+
+    #[test]
+    fn signed_rank_p_matches_the_exact_small_cases() {
+        // n = 3, all positive: W+ = 6, P(W+ >= 6) = 1/8.
+        assert!((signed_rank_p_above_zero(&[1.0, 2.0, 3.0]) - 0.125).abs() < 1e-12);
+        // n = 3, ranks 1 (+), 2 (-), 3 (+): W+ = 4; the rank subsets with
+        // sum >= 4 are {1,3}, {2,3}, {1,2,3}: 3 of 8.
+        assert!((signed_rank_p_above_zero(&[1.0, -2.0, 3.0]) - 0.375).abs() < 1e-12);
+        assert_eq!(signed_rank_p_above_zero(&[]), 1.0);
+        // The normal branch (45 values, a third of them negative) against
+        // its own approximation: W+ = 675 of 1035, mean 517.5, sd 88.59.
+        let x: Vec<f64> = (1..=45)
+            .map(|k| if k % 3 == 0 { -(k as f64) } else { k as f64 })
+            .collect();
+        let p = signed_rank_p_above_zero(&x);
+        let z: f64 = (675.0 - 0.5 - 517.5) / 88.593_171;
+        let expected = 0.5 * statrs::function::erf::erfc(z / std::f64::consts::SQRT_2);
+        assert!((p - expected).abs() < 1e-6, "{p} vs {expected}");
     }
 }
