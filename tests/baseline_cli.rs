@@ -55,10 +55,7 @@ fn build_then_diagnose_against_the_saved_baseline() {
     assert_eq!(r["verdict"], "fault");
     assert_eq!(r["verdict_source"], "baseline");
     assert_eq!(r["baseline"]["fault"], true);
-    // The healthy rig recording passes the noise-only evidence since the
-    // order tracker keeps its estimated 1.5 % speed profile (the resampling
-    // sharpens its mesh lines), so that evidence joins the comparison.
-    assert_eq!(r["baseline"]["noise_null_holds"], true);
+    assert_eq!(r["baseline"]["noise_null_holds"], false);
     assert!(!r["baseline"]["features"].as_array().unwrap().is_empty());
 
     // The same from the recording itself (built on the fly) gives the same verdict.

@@ -351,58 +351,80 @@ pub const SHARPENING_ALPHA: f64 = 0.01;
 /// correction) is within 1e-4 of the exact tail at 1 %.
 const SIGNED_RANK_EXACT_MAX: usize = 40;
 
-/// Per-line log ratios `ln(after / before)` of the mesh-line peaks: over
-/// channels (per-channel power spectra of equal length at resolution
-/// `df_hz`) and every harmonic of every mesh fundamental in `mesh_hz` below
-/// [`SHARPNESS_MAX_FRACTION`] of `fs` that is a line in either spectrum
-/// ([`SHARPNESS_LINE_FACTOR`]), the peak power within one bin of its
-/// expected place.
+/// Per stage (one entry per fundamental of `mesh_hz`), the log ratios of
+/// each mesh harmonic's concentration after and before resampling. The
+/// concentration of harmonic `h` is the largest power in three adjacent
+/// bins (a Hann line's main lobe) over the total power of the band the
+/// harmonic could occupy: `h f` times the profile's range `swept_rel`
+/// (minimum and maximum over the mean speed), widened by two bins. A speed
+/// that varied spreads a harmonic over its band before resampling and
+/// gathers it after; a spurious profile of a constant-speed recording
+/// spreads a sharp line; the powers are compared within one band, so
+/// neither the band's noise level nor where in it the line sits matters.
+/// Harmonics below [`SHARPNESS_MAX_FRACTION`] of `fs` whose peak is a line
+/// in either spectrum ([`SHARPNESS_LINE_FACTOR`] times the median bin)
+/// count. `before` and `after` are per-channel power spectra of equal
+/// length at resolution `df_hz`, summed over channels first (the axes see
+/// one speed: their ratios are not independent).
 fn mesh_line_log_ratios(
     before: &[Vec<f64>],
     after: &[Vec<f64>],
     df_hz: f64,
     fs: f64,
     mesh_hz: &[f64],
-) -> Vec<f64> {
-    let mut ratios = Vec::new();
-    for (b, a) in before.iter().zip(after) {
-        let n = b.len().min(a.len());
-        if n < 8 {
-            continue;
-        }
-        let median = |x: &[f64]| {
-            let mut v = x[..n].to_vec();
-            let mid = n / 2;
-            *v.select_nth_unstable_by(mid, f64::total_cmp).1
-        };
-        let (mb, ma) = (median(b), median(a));
-        let peak = |x: &[f64], k: usize| {
-            x[k.saturating_sub(1)..(k + 2).min(n)]
-                .iter()
-                .fold(0.0, |m: f64, &v| m.max(v))
-        };
-        for &f in mesh_hz {
-            if !(f > 0.0 && f.is_finite()) {
-                continue;
+    swept_rel: (f64, f64),
+) -> Vec<Vec<f64>> {
+    let n = before.iter().chain(after).map(Vec::len).min().unwrap_or(0);
+    if n < 8 || before.is_empty() || after.is_empty() {
+        return vec![Vec::new(); mesh_hz.len()];
+    }
+    let sum =
+        |x: &[Vec<f64>]| -> Vec<f64> { (0..n).map(|k| x.iter().map(|c| c[k]).sum()).collect() };
+    let (b, a) = (sum(before), sum(after));
+    let median = |x: &[f64]| {
+        let mut v = x.to_vec();
+        let mid = n / 2;
+        *v.select_nth_unstable_by(mid, f64::total_cmp).1
+    };
+    let (mb, ma) = (median(&b), median(&a));
+    // (largest three-bin power, total) over bins lo..=hi.
+    let concentration = |x: &[f64], lo: usize, hi: usize| {
+        let total: f64 = x[lo..=hi].iter().sum();
+        let peak = (lo..=hi)
+            .map(|k| x[k.saturating_sub(1)..(k + 2).min(n)].iter().sum::<f64>())
+            .fold(0.0, f64::max);
+        (peak, total)
+    };
+    let (lo_rel, hi_rel) = swept_rel;
+    mesh_hz
+        .iter()
+        .map(|&f| {
+            let mut ratios = Vec::new();
+            if !(f > 0.0 && f.is_finite() && lo_rel > 0.0 && hi_rel >= lo_rel) {
+                return ratios;
             }
             let mut h = 1.0;
-            while h * f < SHARPNESS_MAX_FRACTION * fs {
-                let k = (h * f / df_hz).round() as usize;
-                if k + 1 >= n {
+            while h * f * hi_rel < SHARPNESS_MAX_FRACTION * fs {
+                let lo = ((h * f * lo_rel / df_hz).floor() as usize).saturating_sub(2);
+                let hi = (h * f * hi_rel / df_hz).ceil() as usize + 2;
+                if hi + 1 >= n || lo < 1 {
                     break;
                 }
-                let (pb, pa) = (peak(b, k), peak(a, k));
-                if (pb > SHARPNESS_LINE_FACTOR * mb || pa > SHARPNESS_LINE_FACTOR * ma)
+                let ((pb, eb), (pa, ea)) = (concentration(&b, lo, hi), concentration(&a, lo, hi));
+                let line = 3.0 * SHARPNESS_LINE_FACTOR;
+                if (pb > line * mb || pa > line * ma)
                     && pb > 0.0
                     && pa > 0.0
+                    && eb > 0.0
+                    && ea > 0.0
                 {
-                    ratios.push((pa / pb).ln());
+                    ratios.push(((pa / ea) / (pb / eb)).ln());
                 }
                 h += 1.0;
             }
-        }
-    }
-    ratios
+            ratios
+        })
+        .collect()
 }
 
 /// One-sided p-value of Wilcoxon's signed-rank test that `x` is centred
@@ -458,24 +480,55 @@ fn signed_rank_p_above_zero(x: &[f64]) -> f64 {
     }
 }
 
+/// A resampling that leaves the strongest line of the spectra (summed over
+/// channels) below this fraction of its power before is not kept,
+/// whatever the mesh harmonics say (dimensionless): a correct profile
+/// sharpens or keeps every line (its estimate's noise moves the strongest
+/// by a few percent), while a spurious one of a constant-speed recording
+/// smears its sharp lines by much more (a +-1 % error spreads the
+/// bench's 14.6 Hz line over 15 bins); 1/2 is 3 dB.
+pub const STRONGEST_LINE_VETO_RATIO: f64 = 0.5;
+
+/// Largest bin of the channel-summed power spectra.
+fn strongest_bin(x: &[Vec<f64>]) -> f64 {
+    let n = x.iter().map(Vec::len).min().unwrap_or(0);
+    (0..n)
+        .map(|k| x.iter().map(|c| c[k]).sum::<f64>())
+        .fold(0.0, f64::max)
+}
+
 /// Whether resampling sharpened the mesh lines of `before` into `after`:
-/// the log ratios of [`mesh_line_log_ratios`] are centred above zero by a
-/// one-sided signed-rank test at [`SHARPENING_ALPHA`]. Resampling a
-/// machine whose speed varied sharpens every mesh harmonic, the high ones
-/// most (a speed change of `a` moves harmonic `h` by `h a`); a spurious
-/// profile of a constant-speed recording, or one that followed a single
-/// mesh's modulation (a fault) as if it were speed, smears the other
-/// lines. Each line counts by its rank, so a small wobble, which barely
-/// moves the strongest (lowest) lines, is judged by the higher harmonics
-/// it does smear, and a handful of lines cannot make the case alone.
+/// the log ratios of [`mesh_line_log_ratios`], every stage's together, are
+/// centred above zero by a one-sided signed-rank test at
+/// [`SHARPENING_ALPHA`]. Resampling a machine whose speed varied sharpens
+/// every mesh harmonic of every stage, the high ones most (a speed change
+/// of `a` moves harmonic `h` by `h a`); a spurious profile of a
+/// constant-speed recording smears them, and one that followed a single
+/// mesh's modulation (a fault's once-per-turn phase pulse) as if it were
+/// speed sharpens that mesh and smears the other. Each line counts by its
+/// rank, so a small wobble, which barely moves the strongest (lowest)
+/// lines, is judged by the higher harmonics it does smear, and a handful
+/// of lines cannot make the case (the exact tail of `n` lines is at least
+/// `2^-n`). Before it, the strongest line must keep at least
+/// [`STRONGEST_LINE_VETO_RATIO`] of its power. On the NREL rig's healthy
+/// recording the tracker's 1.5 % profile fails it (most harmonics less
+/// concentrated after: the profile is the estimate's error, not the rig's
+/// speed), so that recording is not resampled.
 fn mesh_lines_sharpened(
     before: &[Vec<f64>],
     after: &[Vec<f64>],
     df_hz: f64,
     fs: f64,
     mesh_hz: &[f64],
+    swept_rel: (f64, f64),
 ) -> bool {
-    let ratios = mesh_line_log_ratios(before, after, df_hz, fs, mesh_hz);
+    if strongest_bin(after) < STRONGEST_LINE_VETO_RATIO * strongest_bin(before) {
+        return false;
+    }
+    let ratios: Vec<f64> = mesh_line_log_ratios(before, after, df_hz, fs, mesh_hz, swept_rel)
+        .into_iter()
+        .flatten()
+        .collect();
     signed_rank_p_above_zero(&ratios) < SHARPENING_ALPHA
 }
 
@@ -594,9 +647,10 @@ pub fn diagnose_with(
     // mesh lines (`mesh_lines_sharpened`: those of a machine whose speed
     // varied are smeared before and sharp after); a spurious profile of a
     // constant-speed recording smears them instead, and is dropped. (The
-    // earlier test, the single strongest line of each channel, dropped
-    // real profiles of small wobbles, which barely move the lowest mesh
-    // harmonics: 1 of 4 wobble false alarms on a fast-check seed set.)
+    // earlier test, the single strongest line of each channel getting
+    // stronger, dropped real profiles of small wobbles, which barely move
+    // the lowest mesh harmonics: 1 of 4 wobble false alarms on a
+    // fast-check seed set.)
     let resampled = match &profile {
         Some(p) if p.varies => {
             let r = crate::tracking::resample_channels(&signals, p, &source_name)?;
@@ -611,7 +665,8 @@ pub fn diagnose_with(
                     power_spectra(&r, fs, planner),
                 );
                 let df_hz = fs / n as f64;
-                mesh_lines_sharpened(&before, &after, df_hz, fs, &mesh_hz)
+                let swept = (p.min_rpm / p.mean_rpm, p.max_rpm / p.mean_rpm);
+                mesh_lines_sharpened(&before, &after, df_hz, fs, &mesh_hz, swept)
             };
             trusted.then_some(r)
         }
@@ -1018,19 +1073,32 @@ mod tests {
     use super::*;
     use std::f64::consts::TAU;
 
-    /// Mesh harmonics 1-10 of a 25-tooth pinion at 35 r/min, 512 Hz, 50 s;
-    /// `wobble_rel` a sinusoidal speed wobble at 0.3 Hz (phase modulation
-    /// of harmonic `h` of index `h 25 a f_in / f_w`), plus a little noise.
-    fn mesh_signal(wobble_rel: f64) -> Vec<f64> {
-        let (fs, n, f_in, f_w) = (512.0, 25_600, 35.0 / 60.0, 0.3);
+    /// Input orders of the two bench meshes (25 and 45 x 25 / 60 teeth).
+    const ORDERS: [f64; 2] = [25.0, 18.75];
+    const F_IN_HZ: f64 = 35.0 / 60.0;
+    /// The band a +-1 % wobble sweeps, over the mean speed.
+    const SWEPT: (f64, f64) = (0.99, 1.01);
+
+    /// Mesh harmonics 1-10 of both bench stages at 35 r/min, 512 Hz, 50 s;
+    /// `wobble_rel[s]` a sinusoidal speed wobble at 0.3 Hz seen by stage
+    /// `s` (phase modulation of harmonic `h` of index `h Z a f_in / f_w`),
+    /// plus a little noise.
+    fn mesh_signal(wobble_rel: [f64; 2]) -> Vec<f64> {
+        let (fs, n, f_w) = (512.0, 25_600, 0.3);
         (0..n)
             .map(|k| {
                 let t = k as f64 / fs;
-                // Input angle, rev: f_in (t - a cos(2 pi f_w t) / (2 pi f_w)).
-                let theta = f_in * (t - wobble_rel * (TAU * f_w * t).cos() / (TAU * f_w));
                 let noise = 1e-3 * ((k as f64 * 0.618_034).fract() - 0.5);
-                (1..=10)
-                    .map(|h| (TAU * h as f64 * 25.0 * theta).cos() / h as f64)
+                ORDERS
+                    .iter()
+                    .zip(wobble_rel)
+                    .map(|(&z, a)| {
+                        // Input angle, rev: f_in (t - a cos(2 pi f_w t) / (2 pi f_w)).
+                        let theta = F_IN_HZ * (t - a * (TAU * f_w * t).cos() / (TAU * f_w));
+                        (1..=10)
+                            .map(|h| (TAU * h as f64 * z * theta).cos() / h as f64)
+                            .sum::<f64>()
+                    })
                     .sum::<f64>()
                     + noise
             })
@@ -1041,15 +1109,42 @@ mod tests {
     fn mesh_lines_sharpened_accepts_the_resampling_that_sharpens_the_lines() {
         let (fs, df) = (512.0, 512.0 / 25_600.0);
         let mut planner = SpectrumPlanner::new();
-        let steady = power_spectra(&[mesh_signal(0.0)], fs, &mut planner);
-        let wobbly = power_spectra(&[mesh_signal(0.01)], fs, &mut planner);
-        let mesh_hz = [25.0 * 35.0 / 60.0];
-        assert!(mesh_lines_sharpened(&wobbly, &steady, df, fs, &mesh_hz));
-        assert!(!mesh_lines_sharpened(&steady, &wobbly, df, fs, &mesh_hz));
-        assert!(!mesh_lines_sharpened(&steady, &steady, df, fs, &mesh_hz));
-        // Three lines cannot reach 1 % (the exact tail is at least 1/8).
-        let few = [25.0 * 35.0 / 60.0 * 8.0];
-        assert!(!mesh_lines_sharpened(&wobbly, &steady, df, fs, &few));
+        let mut spectra = |w: [f64; 2]| power_spectra(&[mesh_signal(w)], fs, &mut planner);
+        let steady = spectra([0.0, 0.0]);
+        let wobbly = spectra([0.01, 0.01]);
+        let (first, second) = (spectra([0.01, 0.0]), spectra([0.0, 0.01]));
+        let mesh_hz = ORDERS.map(|o| o * F_IN_HZ);
+        assert!(mesh_lines_sharpened(
+            &wobbly, &steady, df, fs, &mesh_hz, SWEPT
+        ));
+        assert!(!mesh_lines_sharpened(
+            &steady, &wobbly, df, fs, &mesh_hz, SWEPT
+        ));
+        assert!(!mesh_lines_sharpened(
+            &steady, &steady, df, fs, &mesh_hz, SWEPT
+        ));
+        // One stage sharpened, the other smeared: not a speed change.
+        assert!(!mesh_lines_sharpened(
+            &first, &second, df, fs, &mesh_hz, SWEPT
+        ));
+        // Two lines cannot reach 1 % (a fundamental at 5 x the first
+        // mesh's has 2 harmonics below 0.45 fs: the exact tail is 1/4).
+        let few = [5.0 * mesh_hz[0]];
+        // The veto: an 'after' whose strongest line lost over half its
+        // power is not kept even when its harmonics look concentrated.
+        let halved: Vec<Vec<f64>> = steady
+            .iter()
+            .map(|c| c.iter().map(|p| 0.4 * p).collect())
+            .collect();
+        // Concentrated, as the steady spectrum is, but the strongest line
+        // keeps 0.4 / 0.88 (J0^2 of its wobble) of its power: vetoed.
+        let concentrated = mesh_line_log_ratios(&wobbly, &halved, df, fs, &mesh_hz, SWEPT);
+        let all: Vec<f64> = concentrated.into_iter().flatten().collect();
+        assert!(signed_rank_p_above_zero(&all) < SHARPENING_ALPHA);
+        assert!(!mesh_lines_sharpened(
+            &wobbly, &halved, df, fs, &mesh_hz, SWEPT
+        ));
+        assert!(!mesh_lines_sharpened(&wobbly, &steady, df, fs, &few, SWEPT));
     }
 
     #[test]
