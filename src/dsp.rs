@@ -177,6 +177,16 @@ pub fn sum_lanes(x: &[f64], f: impl Fn(f64) -> f64) -> f64 {
 }
 
 /// Index of the first non-finite value of `x`, if any; the common all-finite
+/// The upper median of `values` (element `n / 2` in sorted order; the
+/// slice is reordered in place), 0 for an empty slice.
+pub fn upper_median(values: &mut [f64]) -> f64 {
+    if values.is_empty() {
+        return 0.0;
+    }
+    let mid = values.len() / 2;
+    *values.select_nth_unstable_by(mid, f64::total_cmp).1
+}
+
 /// case is one vectorised pass (`0 v` is 0 for a finite `v`, NaN otherwise).
 pub fn first_non_finite(x: &[f64]) -> Option<usize> {
     if sum_lanes(x, |v| 0.0 * v) == 0.0 {

@@ -632,16 +632,22 @@ fn baseline(gb: &Gearbox, g: &Generated) -> Option<String> {
     envelope::detect(&g.recording, &shafts, centre, half)
 }
 
-fn run_one(gb: &Gearbox, row: &Row, seed: u64) -> Outcome {
+/// The generator options of `row` for `seed`: the row's, with the SNR
+/// drawn from the row's range when it has one (one extra draw from a
+/// seed-derived stream, independent of the generator's).
+fn row_options(row: &Row, seed: u64) -> GenOptions {
     let mut options = row.options.clone();
     if let Some(range) = row.snr_range_db {
-        // One extra draw from a seed-derived stream, independent of the generator's.
         use rand::{Rng, SeedableRng};
         let mut r = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
         r.set_stream(99);
         options.snr_db = Some(range.0 + (range.1 - range.0) * r.gen::<f64>());
     }
-    let g = generate(gb, &options, seed);
+    options
+}
+
+fn run_one(gb: &Gearbox, row: &Row, seed: u64) -> Outcome {
+    let g = generate(gb, &row_options(row, seed), seed);
     let dopts = DiagnoseOptions {
         input_speed_rpm: row.speed_given.then_some(g.truth.mean_speed_rpm),
         ..DiagnoseOptions::default()
@@ -993,12 +999,7 @@ fn explain_false_alarms() {
     let row = healthy_row(&which, c, speed, true);
     let base = FAST_SEED + check * ROW_SEED_STRIDE;
     for seed in base..base + FAST_N_HEALTHY {
-        let mut options = row.options.clone();
-        use rand::{Rng, SeedableRng};
-        let mut r = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-        r.set_stream(99);
-        let (lo, hi) = HEALTHY_SNR_DB;
-        options.snr_db = Some(lo + (hi - lo) * r.gen::<f64>());
+        let options = row_options(&row, seed);
         let g = generate(&gb, &options, seed);
         let d = diagnose(
             &g.recording,
@@ -1085,12 +1086,7 @@ fn wobble_false_alarms_with_the_true_angle() {
     let base = FAST_SEED + check * ROW_SEED_STRIDE;
     let (mut tracked, mut truth, mut steady_fa) = (0, 0, 0);
     for seed in base..base + FAST_N_HEALTHY {
-        let mut options = row.options.clone();
-        use rand::{Rng, SeedableRng};
-        let mut r = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-        r.set_stream(99);
-        let (lo, hi) = HEALTHY_SNR_DB;
-        options.snr_db = Some(lo + (hi - lo) * r.gen::<f64>());
+        let options = row_options(&row, seed);
         let g = generate(&gb, &options, seed);
         let angle = true_angle_rev(&g);
         let n = angle.len();

@@ -351,80 +351,65 @@ pub const SHARPENING_ALPHA: f64 = 0.01;
 /// correction) is within 1e-4 of the exact tail at 1 %.
 const SIGNED_RANK_EXACT_MAX: usize = 40;
 
-/// Per stage (one entry per fundamental of `mesh_hz`), the log ratios of
-/// each mesh harmonic's concentration after and before resampling. The
-/// concentration of harmonic `h` is the largest power in three adjacent
-/// bins (a Hann line's main lobe) over the total power of the band the
-/// harmonic could occupy: `h f` times the profile's range `swept_rel`
-/// (minimum and maximum over the mean speed), widened by two bins. A speed
-/// that varied spreads a harmonic over its band before resampling and
-/// gathers it after; a spurious profile of a constant-speed recording
-/// spreads a sharp line; the powers are compared within one band, so
-/// neither the band's noise level nor where in it the line sits matters.
-/// Harmonics below [`SHARPNESS_MAX_FRACTION`] of `fs` whose peak is a line
-/// in either spectrum ([`SHARPNESS_LINE_FACTOR`] times the median bin)
-/// count. `before` and `after` are per-channel power spectra of equal
-/// length at resolution `df_hz`, summed over channels first (the axes see
-/// one speed: their ratios are not independent).
+/// The log ratios of each mesh harmonic's concentration after and before
+/// resampling. The concentration of harmonic `h` is the largest power in
+/// three adjacent bins (a Hann line's main lobe) over the total power of
+/// the band the harmonic could occupy: `h f` times the profile's range
+/// `swept_rel` (minimum and maximum over the mean speed), widened by two
+/// bins. A speed that varied spreads a harmonic over its band before
+/// resampling and gathers it after; a spurious profile of a constant-speed
+/// recording spreads a sharp line; the powers are compared within one
+/// band, so neither the band's noise level nor where in it the line sits
+/// matters. Harmonics of every fundamental in `mesh_hz` below
+/// [`SHARPNESS_MAX_FRACTION`] of `fs` whose peak is a line in either
+/// spectrum ([`SHARPNESS_LINE_FACTOR`] times the median bin) count.
+/// `before` and `after` are power spectra of equal length at resolution
+/// `df_hz`, summed over channels ([`channel_sum`]: the axes see one speed,
+/// so their ratios are not independent).
 fn mesh_line_log_ratios(
-    before: &[Vec<f64>],
-    after: &[Vec<f64>],
+    before: &[f64],
+    after: &[f64],
     df_hz: f64,
     fs: f64,
     mesh_hz: &[f64],
     swept_rel: (f64, f64),
-) -> Vec<Vec<f64>> {
-    let n = before.iter().chain(after).map(Vec::len).min().unwrap_or(0);
-    if n < 8 || before.is_empty() || after.is_empty() {
-        return vec![Vec::new(); mesh_hz.len()];
+) -> Vec<f64> {
+    let n = before.len().min(after.len());
+    let mut ratios = Vec::new();
+    let (lo_rel, hi_rel) = swept_rel;
+    if n < 8 || !(lo_rel > 0.0 && hi_rel >= lo_rel) {
+        return ratios;
     }
-    let sum =
-        |x: &[Vec<f64>]| -> Vec<f64> { (0..n).map(|k| x.iter().map(|c| c[k]).sum()).collect() };
-    let (b, a) = (sum(before), sum(after));
-    let median = |x: &[f64]| {
-        let mut v = x.to_vec();
-        let mid = n / 2;
-        *v.select_nth_unstable_by(mid, f64::total_cmp).1
-    };
-    let (mb, ma) = (median(&b), median(&a));
+    let (b, a) = (&before[..n], &after[..n]);
+    let (mb, ma) = (
+        crate::dsp::upper_median(&mut b.to_vec()),
+        crate::dsp::upper_median(&mut a.to_vec()),
+    );
     // (largest three-bin power, total) over bins lo..=hi.
     let concentration = |x: &[f64], lo: usize, hi: usize| {
         let total: f64 = x[lo..=hi].iter().sum();
         let peak = (lo..=hi)
-            .map(|k| x[k.saturating_sub(1)..(k + 2).min(n)].iter().sum::<f64>())
+            .map(|k| x[k - 1..=k + 1].iter().sum::<f64>())
             .fold(0.0, f64::max);
         (peak, total)
     };
-    let (lo_rel, hi_rel) = swept_rel;
-    mesh_hz
-        .iter()
-        .map(|&f| {
-            let mut ratios = Vec::new();
-            if !(f > 0.0 && f.is_finite() && lo_rel > 0.0 && hi_rel >= lo_rel) {
-                return ratios;
+    let line = 3.0 * SHARPNESS_LINE_FACTOR;
+    for &f in mesh_hz.iter().filter(|f| **f > 0.0 && f.is_finite()) {
+        let mut h = 1.0;
+        while h * f * hi_rel < SHARPNESS_MAX_FRACTION * fs {
+            let lo = ((h * f * lo_rel / df_hz).floor() as usize).saturating_sub(2);
+            let hi = (h * f * hi_rel / df_hz).ceil() as usize + 2;
+            if hi + 1 >= n || lo < 1 {
+                break;
             }
-            let mut h = 1.0;
-            while h * f * hi_rel < SHARPNESS_MAX_FRACTION * fs {
-                let lo = ((h * f * lo_rel / df_hz).floor() as usize).saturating_sub(2);
-                let hi = (h * f * hi_rel / df_hz).ceil() as usize + 2;
-                if hi + 1 >= n || lo < 1 {
-                    break;
-                }
-                let ((pb, eb), (pa, ea)) = (concentration(&b, lo, hi), concentration(&a, lo, hi));
-                let line = 3.0 * SHARPNESS_LINE_FACTOR;
-                if (pb > line * mb || pa > line * ma)
-                    && pb > 0.0
-                    && pa > 0.0
-                    && eb > 0.0
-                    && ea > 0.0
-                {
-                    ratios.push(((pa / ea) / (pb / eb)).ln());
-                }
-                h += 1.0;
+            let ((pb, eb), (pa, ea)) = (concentration(b, lo, hi), concentration(a, lo, hi));
+            if (pb > line * mb || pa > line * ma) && pb > 0.0 && pa > 0.0 && eb > 0.0 && ea > 0.0 {
+                ratios.push(((pa / ea) / (pb / eb)).ln());
             }
-            ratios
-        })
-        .collect()
+            h += 1.0;
+        }
+    }
+    ratios
 }
 
 /// One-sided p-value of Wilcoxon's signed-rank test that `x` is centred
@@ -489,17 +474,15 @@ fn signed_rank_p_above_zero(x: &[f64]) -> f64 {
 /// bench's 14.6 Hz line over 15 bins); 1/2 is 3 dB.
 pub const STRONGEST_LINE_VETO_RATIO: f64 = 0.5;
 
-/// Largest bin of the channel-summed power spectra.
-fn strongest_bin(x: &[Vec<f64>]) -> f64 {
+/// Per-channel power spectra summed bin by bin (over the shortest length).
+fn channel_sum(x: &[Vec<f64>]) -> Vec<f64> {
     let n = x.iter().map(Vec::len).min().unwrap_or(0);
-    (0..n)
-        .map(|k| x.iter().map(|c| c[k]).sum::<f64>())
-        .fold(0.0, f64::max)
+    (0..n).map(|k| x.iter().map(|c| c[k]).sum()).collect()
 }
 
 /// Whether resampling sharpened the mesh lines of `before` into `after`:
-/// the log ratios of [`mesh_line_log_ratios`], every stage's together, are
-/// centred above zero by a one-sided signed-rank test at
+/// the log ratios of [`mesh_line_log_ratios`], every stage's together, of
+/// the channel-summed spectra are centred above zero by a one-sided signed-rank test at
 /// [`SHARPENING_ALPHA`]. Resampling a machine whose speed varied sharpens
 /// every mesh harmonic of every stage, the high ones most (a speed change
 /// of `a` moves harmonic `h` by `h a`); a spurious profile of a
@@ -522,13 +505,12 @@ fn mesh_lines_sharpened(
     mesh_hz: &[f64],
     swept_rel: (f64, f64),
 ) -> bool {
-    if strongest_bin(after) < STRONGEST_LINE_VETO_RATIO * strongest_bin(before) {
+    let (before, after) = (channel_sum(before), channel_sum(after));
+    let strongest = |x: &[f64]| x.iter().copied().fold(0.0, f64::max);
+    if strongest(&after) < STRONGEST_LINE_VETO_RATIO * strongest(&before) {
         return false;
     }
-    let ratios: Vec<f64> = mesh_line_log_ratios(before, after, df_hz, fs, mesh_hz, swept_rel)
-        .into_iter()
-        .flatten()
-        .collect();
+    let ratios = mesh_line_log_ratios(&before, &after, df_hz, fs, mesh_hz, swept_rel);
     signed_rank_p_above_zero(&ratios) < SHARPENING_ALPHA
 }
 
@@ -1138,9 +1120,15 @@ mod tests {
             .collect();
         // Concentrated, as the steady spectrum is, but the strongest line
         // keeps 0.4 / 0.88 (J0^2 of its wobble) of its power: vetoed.
-        let concentrated = mesh_line_log_ratios(&wobbly, &halved, df, fs, &mesh_hz, SWEPT);
-        let all: Vec<f64> = concentrated.into_iter().flatten().collect();
-        assert!(signed_rank_p_above_zero(&all) < SHARPENING_ALPHA);
+        let concentrated = mesh_line_log_ratios(
+            &channel_sum(&wobbly),
+            &channel_sum(&halved),
+            df,
+            fs,
+            &mesh_hz,
+            SWEPT,
+        );
+        assert!(signed_rank_p_above_zero(&concentrated) < SHARPENING_ALPHA);
         assert!(!mesh_lines_sharpened(
             &wobbly, &halved, df, fs, &mesh_hz, SWEPT
         ));

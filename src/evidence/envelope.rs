@@ -224,7 +224,7 @@ pub fn envelope_evidence(
         return (evidence, discounted);
     };
     // The typical band's kurtosis: the reference for "impulsive".
-    let typical_kurtosis = median(&mut all_kurtosis);
+    let typical_kurtosis = crate::dsp::upper_median(&mut all_kurtosis);
     // 3. Squared-envelope spectrum of the chosen band (zero-padded to twice
     // the band so the square does not alias).
     let width = hi - lo;
@@ -469,7 +469,7 @@ fn block_floor(s: &[Complex<f64>], b: usize, block: usize) -> f64 {
     let lo = b.saturating_sub(block / 2);
     let hi = (lo + block).min(s.len());
     let mut p: Vec<f64> = s[lo..hi].iter().map(|c| c.norm_sqr()).collect();
-    median(&mut p) / std::f64::consts::LN_2
+    crate::dsp::upper_median(&mut p) / std::f64::consts::LN_2
 }
 
 /// As [`block_floor`] for a power spectrum.
@@ -477,14 +477,5 @@ fn block_floor_real(s: &[f64], b: usize, block: usize) -> f64 {
     let lo = b.saturating_sub(block / 2);
     let hi = (lo + block).min(s.len());
     let mut p: Vec<f64> = s[lo..hi].to_vec();
-    median(&mut p) / std::f64::consts::LN_2
-}
-
-fn median(p: &mut [f64]) -> f64 {
-    if p.is_empty() {
-        return 0.0;
-    }
-    let mid = p.len() / 2;
-    let (_, m, _) = p.select_nth_unstable_by(mid, f64::total_cmp);
-    *m
+    crate::dsp::upper_median(&mut p) / std::f64::consts::LN_2
 }
