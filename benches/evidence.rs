@@ -59,6 +59,8 @@ fn bench(c: &mut Criterion) {
         gearbox: &gearbox,
         spectrum: &spectrum,
         discounted_hz: &[],
+        discounted_bands_hz: &[],
+        tracking_error_band_hz: 0.0,
     };
     let (t, d, e) = (
         TsaEvidenceOptions::default(),

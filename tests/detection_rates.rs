@@ -872,7 +872,6 @@ fn target_false_alarms_healthy_ramp() {
 }
 
 #[test]
-#[ignore = "fails: 4 of 24 healthy recordings with every confounder and a wobble called FAULT, none with the true angle: all four tracked with a 9-46 % larger swing than the true one (the confounders bias the phase estimate); target 1 %"]
 fn target_false_alarms_healthy_all_confounders() {
     check_false_alarms(2, "all confounders + wobble", Confounders::ALL, WOBBLE);
 }

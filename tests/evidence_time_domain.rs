@@ -241,6 +241,8 @@ fn evaluate(scene: &Scene, seed: u64) -> Outcome {
         gearbox: &gearbox,
         spectrum: &spectrum,
         discounted_hz: &discounted_hz,
+        discounted_bands_hz: &[],
+        tracking_error_band_hz: 0.0,
     };
     let (env, discounted) = envelope_evidence(&input, &EnvelopeOptions::default());
     Outcome {

@@ -318,6 +318,15 @@ pub const SHARPNESS_LINE_FACTOR: f64 = 10.0;
 /// passband edge (delta-sigma converters pass to about 0.45 fs).
 pub const SHARPNESS_MAX_FRACTION: f64 = 0.45;
 
+/// Marks the bins of `bands_hz` in `mask`.
+fn mark_bands(mask: &mut [bool], df_hz: f64, bands_hz: &[(f64, f64)]) {
+    for &(lo, hi) in bands_hz {
+        let lo = (lo / df_hz).ceil().max(0.0) as usize;
+        let hi = ((hi / df_hz).floor().max(0.0) as usize + 1).min(mask.len());
+        mask.iter_mut().take(hi).skip(lo).for_each(|m| *m = true);
+    }
+}
+
 /// Hann power spectra of `channels` at `fs` (signal units squared), per channel.
 fn power_spectra<S: AsRef<[f64]>>(
     channels: &[S],
@@ -658,6 +667,45 @@ pub fn diagnose_with(
         (Some(p), None) if p.varies => None,
         (p, _) => p,
     };
+    // Mains is a line before the resampling and a smeared band after it:
+    // found on the recording as it was, its bands are discounted.
+    // Resampled to an estimated profile: its error is phase modulation of
+    // every carrier within the tracked band (`EvidenceInput::tracking_error_band_hz`).
+    let resampled_to_estimate = matches!(
+        (&profile, &resampled),
+        (Some(p), Some(_)) if p.source == crate::tracking::ProfileSource::Estimated
+    );
+    let (smeared_bands, smeared_items) = match (&profile, &resampled) {
+        (Some(p), Some(_)) => {
+            let amplitude_opts = crate::spectrum::AmplitudeOptions {
+                window: Window::Hann,
+                fft_len: None,
+                remove_mean: true,
+            };
+            let mut original_axes = Vec::with_capacity(signals.len());
+            for (c, x) in recording.channels.iter().zip(&signals) {
+                let mut a = Vec::new();
+                planner
+                    .amplitude_into(x, fs, &amplitude_opts, &mut a)
+                    .map_err(|e| DiagnoseError::Spectrum {
+                        source_name: recording.source.clone(),
+                        channel: c.name.clone(),
+                        source: e,
+                    })?;
+                original_axes.push(a);
+            }
+            let original = CombinedSpectrum::from_axes(
+                &original_axes,
+                fs / n as f64,
+                Window::Hann,
+                None,
+                opts.floor_half_window_bins,
+                &[],
+            );
+            crate::evidence::discount::smeared_tone_bands(&original, &p.angle_rev, fs)
+        }
+        _ => (Vec::new(), Vec::new()),
+    };
     let tracked_options;
     let (signals, options) = match (&profile, resampled) {
         (Some(p), Some(resampled)) => {
@@ -748,13 +796,15 @@ pub fn diagnose_with(
     // Lines that are not a gear's (mains, non-synchronous tones): found on
     // this spectrum, then their leakage joins the floor as the mesh lines'
     // does, and their bins are masked out of it.
-    let discounts = find_discounts(&spec, &kin, &mesh_hz);
-    if !discounts.lines_hz.is_empty() {
+    let mut discounts = find_discounts(&spec, &kin, &mesh_hz, &smeared_bands);
+    discounts.items.splice(0..0, smeared_items);
+    if !discounts.lines_hz.is_empty() || !discounts.bands_hz.is_empty() {
         let mut strong = mesh_hz.clone();
         strong.extend_from_slice(&discounts.lines_hz);
         let mut all_known = known_lines(&specs, opts.max_order);
         all_known.extend_from_slice(&discounts.lines_hz);
-        let mask = exclusion_mask(axes[0].len(), df, &all_known, opts.exclusion_bins);
+        let mut mask = exclusion_mask(axes[0].len(), df, &all_known, opts.exclusion_bins);
+        mark_bands(&mut mask, df, &discounts.bands_hz);
         spec =
             CombinedSpectrum::from_axes(&axes, df, Window::Hann, Some(&mask), half_window, &strong);
     }
@@ -784,6 +834,12 @@ pub fn diagnose_with(
 
     // Model-independent evidence and the one combiner.
     let channel_refs: Vec<&[f64]> = signals.iter().map(|c| c.as_ref()).collect();
+    let tracking_error_band_hz = if resampled_to_estimate {
+        crate::tracking::phase::MIN_FITTED_INPUT_ORDER
+            * kin.shafts.first().map_or(0.0, |s| s.freq_hz)
+    } else {
+        0.0
+    };
     let input = EvidenceInput {
         channels: &channel_refs,
         sample_rate_hz: fs,
@@ -791,6 +847,8 @@ pub fn diagnose_with(
         gearbox,
         spectrum: &spec,
         discounted_hz: &discounts.lines_hz,
+        discounted_bands_hz: &discounts.bands_hz,
+        tracking_error_band_hz,
     };
     let (mut evidence, stage_modulation) = comb_evidence(&input, &specs, &options.comb);
     let mut discounted = discounts.items;

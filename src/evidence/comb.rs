@@ -23,7 +23,16 @@
 //!   harmonic (their skirts are in the floor, but the line itself would be read);
 //! - lines within [`CombOptions::shared_bins`] of another shaft's harmonic,
 //!   whose fault would light them too (so the comb names its own shaft);
-//! - lines near a discounted frequency (mains, non-synchronous tones).
+//! - lines near a discounted frequency (mains, non-synchronous tones) or
+//!   in a discounted band (mains smeared by the angular resampling);
+//! - when the recording was resampled to an estimated speed profile, lines
+//!   within [`crate::evidence::EvidenceInput::tracking_error_band_hz`] of
+//!   any mesh harmonic, where the estimate's error is phase modulation of
+//!   every carrier (references there are skipped too): measured on 24
+//!   healthy recordings with a 1 % wobble, the bins 0.1-1.1 input orders
+//!   from the carriers held 10-35 % more power resampled to the estimate
+//!   than to the true angle (30-80 % with eccentricity), and the output
+//!   shaft's third order, 0.94 input orders out, was read as a fault.
 //!
 //! Each line is read at its nearest bin of the combined Hann spectrum
 //! ([`crate::sidebands::CombinedSpectrum::z`], `Gamma(n_axes, 1)` under
@@ -326,6 +335,23 @@ pub fn comb_evidence(
         &mut input.discounted_hz.iter().copied(),
         opts.mesh_exclusion_bins + 1.0,
     );
+    // Where an estimated profile's error is (`tracking_error_band_hz`):
+    // neither comb lines nor references.
+    if input.tracking_error_band_hz > 0.0 {
+        mark(
+            &mut excluded,
+            &mut mesh_hz.iter().copied(),
+            input.tracking_error_band_hz / df,
+        );
+    }
+    for &(lo, hi) in input.discounted_bands_hz {
+        let half_bins = 0.5 * (hi - lo) / df;
+        mark(
+            &mut excluded,
+            &mut std::iter::once(0.5 * (lo + hi)),
+            half_bins,
+        );
+    }
     let n_axes = spec.n_axes.max(1) as f64;
     let cap = line_cap(n_axes, opts.line_cap_tail);
     let (mu_c, v_c, k3_c) = capped_gamma_moments3(n_axes, cap);

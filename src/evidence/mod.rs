@@ -296,4 +296,15 @@ pub struct EvidenceInput<'a> {
     /// Frequencies of lines found and discounted as not gear lines (mains,
     /// non-synchronous tones), Hz: tests skip bins near them.
     pub discounted_hz: &'a [f64],
+    /// Bands discounted as a tone smeared by the angular resampling
+    /// (`(lo_hz, hi_hz)`, [`discount::smeared_tone_bands`]): tests skip them.
+    pub discounted_bands_hz: &'a [(f64, f64)],
+    /// Half-width, Hz, of the band around every mesh harmonic where an
+    /// estimated speed profile's error lives when `channels` were
+    /// resampled to it ([`crate::tracking::phase::MIN_FITTED_INPUT_ORDER`]
+    /// input orders: the tracker follows as speed whatever it sees slower
+    /// than that, noise included, and the resampling writes its error into
+    /// the signal as phase modulation of every carrier); 0 when the speed
+    /// was constant, given or measured by a tachometer. Line tests skip it.
+    pub tracking_error_band_hz: f64,
 }

@@ -226,6 +226,17 @@ pub(crate) fn known_lines_hz(input: &EvidenceInput) -> Vec<f64> {
         }
     }
     out.extend(input.discounted_hz.iter().copied());
+    // A smeared band, as lines one bin apart.
+    let df = input.spectrum.freq_step_hz;
+    if df > 0.0 {
+        for &(lo, hi) in input.discounted_bands_hz {
+            let mut f = lo;
+            while f <= hi {
+                out.push(f);
+                f += df;
+            }
+        }
+    }
     out.retain(|f| f.is_finite() && *f > 0.0 && *f < nyq);
     out
 }

@@ -51,7 +51,14 @@
 //! intermediate shaft's 1 and 2, the output's 1 to 3, the last passed at
 //! a third): when a recording is resampled they shrink in the resampled
 //! signal, and the time-domain kinds (TSA, demodulation, reported, not
-//! fused) see less of them. A speed fluctuation faster than the input
+//! fused) see less of them. The estimate's own error lives in the same
+//! band: what the tracker follows of noise, knocks and eccentricity is
+//! written into the resampled signal as phase modulation of every carrier
+//! within about one input order, so the comb does not read that band of
+//! a recording resampled to an estimate
+//! ([`crate::evidence::EvidenceInput::tracking_error_band_hz`]; with it the
+//! generator's healthy recordings with every confounder and a wobble went
+//! from 16 % false alarms to 2 %, N = 50). A speed fluctuation faster than the input
 //! shaft and within about two record bins of a fitted shaft harmonic is
 //! fitted as synchronous and stays in the signal; one near the tracked
 //! bandwidth is followed in part (80 % at 0.73 input orders). Only a
