@@ -8,7 +8,13 @@
 //!    line that is present (shaft harmonics `1..=3`, mesh harmonics and
 //!    their first-order sidebands, the discounted lines), over as many
 //!    bins as the line's Hann leakage stays above the noise; and below
-//!    [`LOW_CUT_SHAFT_HARMONICS`] times the fastest shaft rate. What is
+//!    [`LOW_CUT_SHAFT_HARMONICS`] times the fastest shaft rate. A recording
+//!    resampled to an estimated speed profile is also notched within
+//!    [`super::EvidenceInput::tracking_error_band_hz`] of every mesh
+//!    harmonic: the estimate's error modulates the phase of every carrier
+//!    alike, and those skirts beat in the envelope at the differences of
+//!    mesh harmonics, which are shaft harmonics (docs/decision-rule.md
+//!    section 3 has the measurement). What is
 //!    left is the random part plus the fault's sideband and impact combs,
 //!    which are not known lines.
 //! 2. **Band**: a kurtogram (Antoni 2007) on a dyadic tree with
@@ -193,6 +199,26 @@ pub fn envelope_evidence(
             let d = ((ratio.sqrt() / std::f64::consts::PI).cbrt().ceil() as usize + 1).max(3);
             for k in &mut keep[b.saturating_sub(d)..=(b + d).min(nb - 1)] {
                 *k = false;
+            }
+        }
+    }
+    // Resampled to an estimated profile: the estimate's error is phase
+    // modulation common to every carrier within the tracked band, whose
+    // skirts beat in the envelope at the differences of mesh harmonics
+    // (shaft harmonics); notched with the carriers.
+    if input.tracking_error_band_hz > 0.0 {
+        let half = (input.tracking_error_band_hz / df).ceil() as usize;
+        for m in &input.kinematics.meshes {
+            if m.freq_hz.is_nan() || m.freq_hz <= 0.0 {
+                continue;
+            }
+            let mut h = 1.0;
+            while h * m.freq_hz < fs / 2.0 {
+                let b = (h * m.freq_hz / df).round() as usize;
+                for k in &mut keep[b.saturating_sub(half)..=(b + half).min(nb - 1)] {
+                    *k = false;
+                }
+                h += 1.0;
             }
         }
     }
