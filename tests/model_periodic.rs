@@ -119,7 +119,7 @@ mod sweep {
             fault: Some(ToothFault::new(3, DEFAULT_FAULT_DEGREE)),
             ..BifurcationOptions::default()
         };
-        assert!(!options.periodic_shortcut, "off by default");
+        assert!(options.periodic_shortcut, "on by default");
         let (mut periodic, mut chaotic, mut saved, mut total) = (0, 0, 0, 0);
         for omega1 in [0.1, 0.31, 0.64, 1.4] {
             options.from = omega1;

@@ -103,19 +103,28 @@ pub struct BifurcationOptions {
     pub period_tolerance_rel: f64,
     /// Longest period looked for.
     pub max_period: usize,
-    /// Periodic shortcut (default false): the transient ends, and the rest
+    /// Periodic shortcut (default true): the transient ends, and the rest
     /// of the record is copied from the last orbit period, as soon as the
     /// strobes repeat with a whole number of forcing periods within
     /// [`SHORTCUT_RETURN_TOLERANCE_B1`] for [`SHORTCUT_CONFIRM_T1`]. Chaotic
     /// and quasi-periodic points never repeat and are integrated in full,
-    /// bit for bit as without it. Off by default: on the 500-point default
-    /// sweep (0.1-1.5, healthy and faulty) it cuts the work 1.4x (161.6 M
-    /// to 108.5 M right-hand sides) but 17 of the 1000 points change class
-    /// or point count, all marginal ones (slowly contracting orbits near
+    /// bit for bit as without it. On the 500-point default sweep (0.1-1.5,
+    /// healthy and faulty) it cuts the work 1.5x (161.6 M to 108.5 M
+    /// right-hand sides); 17 of the 1000 points change class or point
+    /// count, all marginal ones (slowly contracting orbits near
     /// bifurcations at Omega1 0.34-0.42, the quasi-periodic band 1.29-1.34)
-    /// whose classification moves with a 1e-4 b1 perturbation of the
-    /// record's start (`benches/bifurcation.rs`, docs/model.md "Speed").
+    /// whose classification moves with a 1-ulp perturbation of the input
+    /// torque too (`benches/bifurcation.rs`, docs/model.md "Speed"). The
+    /// accuracy target is the tested operating points' classes, not every
+    /// marginal point of a sweep (docs/model.md).
     pub periodic_shortcut: bool,
+    /// Lockstep ensembles (default true): [`super::ensemble::LANES`] points
+    /// per thread integrated at once in SIMD lanes, with a vectorised
+    /// polynomial `sin_cos` (~1 ulp, not glibc's bits), otherwise the same
+    /// algorithm as [`sweep_point`]. False: one point at a time by
+    /// [`sweep_point`], the model's own right-hand side, bit for bit the
+    /// arithmetic of `orbit` and `simulate`.
+    pub lockstep: bool,
 }
 
 impl Default for BifurcationOptions {
@@ -133,7 +142,8 @@ impl Default for BifurcationOptions {
             transient_rtol: DEFAULT_BIFURCATION_TRANSIENT_RTOL,
             period_tolerance_rel: DEFAULT_BIFURCATION_PERIOD_TOLERANCE_REL,
             max_period: DEFAULT_BIFURCATION_MAX_PERIOD,
-            periodic_shortcut: false,
+            periodic_shortcut: true,
+            lockstep: true,
         }
     }
 }
@@ -242,6 +252,10 @@ where
         if strobes.is_nan() || strobes < 2.0 {
             return Err(bad("record", strobes, "at least two strobe periods"));
         }
+    }
+    if options.lockstep {
+        use super::ensemble::{sweep_lockstep, PolySinCos};
+        return Ok(sweep_lockstep::<PolySinCos>(jobs, options, &progress));
     }
     Ok(jobs
         .par_iter()
@@ -357,7 +371,6 @@ fn run_point(
         y_record,
         StepperOptions::new(model.tolerances(options.rtol, DEFAULT_ATOL_B1)),
     )?;
-    let b2 = model.params().stages[1].half_backlash_m;
     let mut section: Vec<[f64; 4]> = Vec::with_capacity(strobes);
     let t_last = (k0 + (strobes - 1) as f64) * strobe_s;
     let mut det = detector;
@@ -386,6 +399,21 @@ fn run_point(
     point.steps = a.accepted_steps + b.accepted_steps;
     point.rejected_steps = a.rejected_steps + b.rejected_steps;
     point.rhs_evaluations = a.rhs_evaluations + b.rhs_evaluations;
+    finish_point(model, options, &section, point);
+    Ok(())
+}
+
+/// The strobed series and the classification of a point from its record
+/// section (scaled states, [`dimensionless_scale`]); shared by
+/// [`sweep_point`] and the lockstep ensemble.
+pub(crate) fn finish_point(
+    model: &GearModel,
+    options: &BifurcationOptions,
+    section: &[[f64; 4]],
+    point: &mut BifurcationPoint,
+) {
+    let scale = dimensionless_scale(model);
+    let b2 = model.params().stages[1].half_backlash_m;
     point.x1_over_b1 = section.iter().map(|p| p[0]).collect();
     point.x2_over_b2 = section
         .iter()
@@ -404,7 +432,7 @@ fn run_point(
     // A period-1 section has zero spread: floor the tolerance.
     let tolerance = (options.period_tolerance_rel * spread).max(MIN_PERIOD_TOLERANCE_B1);
     let c = classify_poincare(
-        &section,
+        section,
         &PoincareOptions {
             tolerance,
             max_period: options.max_period,
@@ -417,13 +445,12 @@ fn run_point(
             point.zero_one_k = c.zero_one_k;
             point.distinct_points = match c.regime {
                 super::analysis::Regime::Periodic { period } => period,
-                _ => distinct_points(&section, tolerance, section.len()),
+                _ => distinct_points(section, tolerance, section.len()),
             };
         }
         // Too few strobes for the 0-1 test: leave the class open.
-        Err(_) => point.distinct_points = distinct_points(&section, tolerance, section.len()),
+        Err(_) => point.distinct_points = distinct_points(section, tolerance, section.len()),
     }
-    Ok(())
 }
 
 /// Return distance below which a period is accepted whatever the
@@ -443,7 +470,7 @@ const SHORTCUT_CONVERGED_B1: f64 = 0.01 * SHORTCUT_RETURN_TOLERANCE_B1;
 /// chaotic orbit grow and those of a quasi-periodic one do not shrink:
 /// neither is accepted.
 #[derive(Debug, Clone)]
-struct ReturnDetector {
+pub(crate) struct ReturnDetector {
     /// Strobes per forcing period.
     per_forcing: usize,
     /// Consecutive returns required at every lag (before the one period).
@@ -457,7 +484,7 @@ struct ReturnDetector {
 
 impl ReturnDetector {
     /// `None` when the forcing period is not a whole number of strobes.
-    fn new(model: &GearModel, strobe_s: f64, max_period: usize) -> Option<Self> {
+    pub(crate) fn new(model: &GearModel, strobe_s: f64, max_period: usize) -> Option<Self> {
         let ratio = model.forcing_period_s() / strobe_s;
         let per_forcing = ratio.round();
         if !(per_forcing >= 1.0 && (ratio - per_forcing).abs() < 1e-9 * ratio) {
@@ -479,7 +506,7 @@ impl ReturnDetector {
     }
 
     /// Adds the next strobe point; returns the smallest accepted lag.
-    fn push(&mut self, p: [f64; 4]) -> Option<usize> {
+    pub(crate) fn push(&mut self, p: [f64; 4]) -> Option<usize> {
         let len = self.history.len();
         let mut found = None;
         for (j, (run, d_first)) in self.runs.iter_mut().enumerate() {

@@ -204,6 +204,26 @@ pub struct GearModel {
     error_phase_sc: [[f64; 2]; 2],
 }
 
+/// The first-harmonic right-hand side's coefficients, SI units, as
+/// [`GearModel::lane_coefficients`] exports them (same names as the
+/// model's fields).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct LaneCoefficients {
+    pub mesh_rad_per_s: [f64; 2],
+    pub mean_stiffness: [f64; 2],
+    pub stiffness_variation: [f64; 2],
+    pub stiffness_phase_sc: [[f64; 2]; 2],
+    pub error_phase_sc: [[f64; 2]; 2],
+    pub error_accel: [f64; 2],
+    pub half_backlash: [f64; 2],
+    pub damping: [f64; 2],
+    pub inv_mass: [f64; 3],
+    pub load: [f64; 2],
+    /// alpha k on the faulty stage, 0 on the other (and when healthy), N/m.
+    pub fault_drop: [f64; 2],
+    pub pulse: Option<PulseTrain>,
+}
+
 /// Operating speed: input shaft speed or the paper's Omega1.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Speed {
@@ -602,6 +622,36 @@ impl GearModel {
             [0.0, 0.0, 0.0, 1.0],
             [dk1 * i2, c1 * i2, -dk2 * i3, -c2 * i3],
         ]
+    }
+
+    /// The right-hand side's coefficients for a lane of the sweep's
+    /// lockstep ensemble (`super::ensemble`), which evaluates the same
+    /// expression as [`OdeSystem::rhs`] in the same order; `None` for the
+    /// rectangular-wave stiffness (the ensemble handles the first harmonic
+    /// only, the sweep's model).
+    pub(crate) fn lane_coefficients(&self) -> Option<LaneCoefficients> {
+        if !self.rect_weights.iter().all(Vec::is_empty) {
+            return None;
+        }
+        let [s1, s2] = &self.params.stages;
+        let mut fault_drop = [0.0; 2];
+        if let Some(f) = &self.active_fault {
+            fault_drop[f.stage] = f.stiffness_drop_n_per_m;
+        }
+        Some(LaneCoefficients {
+            mesh_rad_per_s: self.mesh_rad_per_s,
+            mean_stiffness: [s1.mean_stiffness_n_per_m, s2.mean_stiffness_n_per_m],
+            stiffness_variation: [s1.stiffness_variation, s2.stiffness_variation],
+            stiffness_phase_sc: self.stiffness_phase_sc,
+            error_phase_sc: self.error_phase_sc,
+            error_accel: self.error_accel_m_per_s2,
+            half_backlash: [s1.half_backlash_m, s2.half_backlash_m],
+            damping: [s1.damping_n_s_per_m, s2.damping_n_s_per_m],
+            inv_mass: self.inv_mass,
+            load: self.load_m_per_s2,
+            fault_drop,
+            pulse: self.active_fault.map(|f| f.pulse),
+        })
     }
 
     /// Tolerances for this model: `rtol` relative, and `atol_b1` absolute

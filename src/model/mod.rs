@@ -9,12 +9,15 @@
 //! - [`orbit`]: one operating point as a dynamical system (Poincare,
 //!   period, Lyapunov exponent, 0-1 test).
 //! - [`bifurcation`]: parallel sweeps over Omega1 or input speed.
+//! - [`ensemble`]: the sweeps' lockstep ensembles (several points per
+//!   thread in SIMD lanes).
 //! - [`synthesis`]: accelerometer recordings from mesh forces.
 //! - [`recording`]: simulation and synthesis in one call (`gearfault simulate -o`).
 
 pub mod analysis;
 pub mod bifurcation;
 pub mod dynamics;
+pub mod ensemble;
 pub mod integrator;
 pub mod orbit;
 pub mod params;

@@ -13,72 +13,72 @@
 use super::{IntegratorError, IntegratorStats, OdeSystem, StepperOptions, StopReason};
 
 // Nodes c_i.
-const C2: f64 = 1.0 / 5.0;
-const C3: f64 = 3.0 / 10.0;
-const C4: f64 = 4.0 / 5.0;
-const C5: f64 = 8.0 / 9.0;
+pub(crate) const C2: f64 = 1.0 / 5.0;
+pub(crate) const C3: f64 = 3.0 / 10.0;
+pub(crate) const C4: f64 = 4.0 / 5.0;
+pub(crate) const C5: f64 = 8.0 / 9.0;
 // c6 = c7 = 1.
 
 // Coupling coefficients a_ij.
-const A21: f64 = 1.0 / 5.0;
-const A31: f64 = 3.0 / 40.0;
-const A32: f64 = 9.0 / 40.0;
-const A41: f64 = 44.0 / 45.0;
-const A42: f64 = -56.0 / 15.0;
-const A43: f64 = 32.0 / 9.0;
-const A51: f64 = 19372.0 / 6561.0;
-const A52: f64 = -25360.0 / 2187.0;
-const A53: f64 = 64448.0 / 6561.0;
-const A54: f64 = -212.0 / 729.0;
-const A61: f64 = 9017.0 / 3168.0;
-const A62: f64 = -355.0 / 33.0;
-const A63: f64 = 46732.0 / 5247.0;
-const A64: f64 = 49.0 / 176.0;
-const A65: f64 = -5103.0 / 18656.0;
+pub(crate) const A21: f64 = 1.0 / 5.0;
+pub(crate) const A31: f64 = 3.0 / 40.0;
+pub(crate) const A32: f64 = 9.0 / 40.0;
+pub(crate) const A41: f64 = 44.0 / 45.0;
+pub(crate) const A42: f64 = -56.0 / 15.0;
+pub(crate) const A43: f64 = 32.0 / 9.0;
+pub(crate) const A51: f64 = 19372.0 / 6561.0;
+pub(crate) const A52: f64 = -25360.0 / 2187.0;
+pub(crate) const A53: f64 = 64448.0 / 6561.0;
+pub(crate) const A54: f64 = -212.0 / 729.0;
+pub(crate) const A61: f64 = 9017.0 / 3168.0;
+pub(crate) const A62: f64 = -355.0 / 33.0;
+pub(crate) const A63: f64 = 46732.0 / 5247.0;
+pub(crate) const A64: f64 = 49.0 / 176.0;
+pub(crate) const A65: f64 = -5103.0 / 18656.0;
 // Fifth-order weights b_i = a_7i (first same as last).
-const A71: f64 = 35.0 / 384.0;
-const A73: f64 = 500.0 / 1113.0;
-const A74: f64 = 125.0 / 192.0;
-const A75: f64 = -2187.0 / 6784.0;
-const A76: f64 = 11.0 / 84.0;
+pub(crate) const A71: f64 = 35.0 / 384.0;
+pub(crate) const A73: f64 = 500.0 / 1113.0;
+pub(crate) const A74: f64 = 125.0 / 192.0;
+pub(crate) const A75: f64 = -2187.0 / 6784.0;
+pub(crate) const A76: f64 = 11.0 / 84.0;
 // Error coefficients e_i = b_i - bhat_i (dopri5.f E1..E7).
-const E1: f64 = 71.0 / 57600.0;
-const E3: f64 = -71.0 / 16695.0;
-const E4: f64 = 71.0 / 1920.0;
-const E5: f64 = -17253.0 / 339200.0;
-const E6: f64 = 22.0 / 525.0;
-const E7: f64 = -1.0 / 40.0;
+pub(crate) const E1: f64 = 71.0 / 57600.0;
+pub(crate) const E3: f64 = -71.0 / 16695.0;
+pub(crate) const E4: f64 = 71.0 / 1920.0;
+pub(crate) const E5: f64 = -17253.0 / 339200.0;
+pub(crate) const E6: f64 = 22.0 / 525.0;
+pub(crate) const E7: f64 = -1.0 / 40.0;
 // Continuous extension (dopri5.f D1..D7), order 4 dense output.
-const D1: f64 = -12715105075.0 / 11282082432.0;
-const D3: f64 = 87487479700.0 / 32700410799.0;
-const D4: f64 = -10690763975.0 / 1880347072.0;
-const D5: f64 = 701980252875.0 / 199316789632.0;
-const D6: f64 = -1453857185.0 / 822651844.0;
-const D7: f64 = 69997945.0 / 29380423.0;
+pub(crate) const D1: f64 = -12715105075.0 / 11282082432.0;
+pub(crate) const D3: f64 = 87487479700.0 / 32700410799.0;
+pub(crate) const D4: f64 = -10690763975.0 / 1880347072.0;
+pub(crate) const D5: f64 = 701980252875.0 / 199316789632.0;
+pub(crate) const D6: f64 = -1453857185.0 / 822651844.0;
+pub(crate) const D7: f64 = 69997945.0 / 29380423.0;
 
 /// Safety factor on the new step (dopri5.f `SAFE`).
-const SAFETY: f64 = 0.9;
+pub(crate) const SAFETY: f64 = 0.9;
 /// Largest step decrease: h_new >= FAC_MIN h (dopri5.f `FAC1`).
-const FAC_MIN: f64 = 0.2;
+pub(crate) const FAC_MIN: f64 = 0.2;
 /// Largest step increase: h_new <= FAC_MAX h (dopri5.f `FAC2`).
-const FAC_MAX: f64 = 10.0;
+pub(crate) const FAC_MAX: f64 = 10.0;
 /// PI (Gustafsson) controller: weight of the previous error, dopri5.f
 /// `BETA` = 0.04; the current error enters with exponent 1/5 - 0.75 BETA
 /// (HNW II, sec. IV.2, eq. 2.43c; HNW I, sec. II.4).
-const BETA: f64 = 0.04;
+pub(crate) const BETA: f64 = 0.04;
 /// Exponent of the current error in the PI controller.
-const EXPO1: f64 = 0.2 - BETA * 0.75;
+pub(crate) const EXPO1: f64 = 0.2 - BETA * 0.75;
 /// Lower bound on the remembered previous error (dopri5.f `FACOLD`).
-const FACOLD_MIN: f64 = 1e-4;
+pub(crate) const FACOLD_MIN: f64 = 1e-4;
 /// Order used by the initial-step heuristic (dopri5.f `IORD`).
-const ORDER: i32 = 5;
+pub(crate) const ORDER: i32 = 5;
 /// A step that would end within this fraction of the step size short of a
 /// target (stop time or discontinuity) is stretched to land on it, so no
 /// sliver steps are left (dimensionless).
-const STRETCH: f64 = 0.01;
+pub(crate) const STRETCH: f64 = 0.01;
 /// Distance to a target below which the integrator snaps onto it without a
 /// step, in units of `f64::EPSILON * max(|t|, 1)`.
-const SNAP_ULPS: f64 = 16.0;
+pub(crate) const SNAP_ULPS: f64 = 16.0;
 
 /// The dense output (order 4) of one accepted Dormand-Prince step, valid on
 /// `[t_start, t_end]`; evaluates exactly as [`Dopri5::dense_into`] did.

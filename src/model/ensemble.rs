@@ -1,0 +1,1113 @@
+//! Lockstep ensembles for bifurcation sweeps: [`LANES`] sweep points
+//! integrated at once, in a structure-of-arrays state (`[f64; LANES]` per
+//! component) that LLVM vectorises, each lane with its own step size,
+//! controller and accept/reject (masked: a rejected lane retries while the
+//! others go on), and a lane that finishes its point takes the next one.
+//!
+//! Per lane this is exactly [`sweep_point`]'s algorithm: the same
+//! Dormand-Prince tableau, error norm, PI controller, initial-step
+//! heuristic, landing on the fault-pulse edges, dense-output strobes and
+//! periodic shortcut, in the same order of operations, with one
+//! difference: `sin_cos` of the mesh angles is [`PolySinCos`], a
+//! polynomial that vectorises, accurate to ~1 ulp but not glibc's bits, so
+//! trajectories differ from the scalar path in their last bits and the
+//! marginal points of a sweep (at bifurcations, in the weakly
+//! quasi-periodic band) can change class as they do under any 1-ulp
+//! perturbation (docs/model.md, "Speed"). With [`StdSinCos`] the ensemble
+//! reproduces [`sweep_point`] bit for bit (a unit test checks it).
+//!
+//! Written here because no crate integrates an ensemble of ODEs with
+//! per-lane adaptive steps and this model's discontinuity handling;
+//! `ode_solvers` and the crate's own [`super::integrator::Dopri5`] step one
+//! system at a time.
+//!
+//! The pulse state is taken once per step (at its start, right-continuous):
+//! a step never crosses a pulse edge (it lands on it), so every stage sees
+//! the state the scalar right-hand side computes per stage.
+
+use super::bifurcation::{finish_point, sweep_point, BifurcationOptions, BifurcationPoint};
+use super::bifurcation::ReturnDetector;
+use super::dynamics::{dead_zone, LaneCoefficients, PulseTrain};
+use super::integrator::dopri5::{
+    A21, A31, A32, A41, A42, A43, A51, A52, A53, A54, A61, A62, A63, A64, A65, A71, A73, A74, A75,
+    A76, BETA, C2, C3, C4, C5, D1, D3, D4, D5, D6, D7, E1, E3, E4, E5, E6, E7, EXPO1, FACOLD_MIN,
+    FAC_MAX, FAC_MIN, ORDER, SAFETY, SNAP_ULPS, STRETCH,
+};
+use super::integrator::{IntegratorError, StepperOptions, Tolerances};
+use super::orbit::{dimensionless_scale, OrbitError};
+use super::simulate::DEFAULT_ATOL_B1;
+use super::GearModel;
+use rayon::prelude::*;
+use std::f64::consts::FRAC_2_PI;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+/// Points integrated in lockstep per thread: two AVX2 registers of f64 per
+/// state component (measured against 4 in docs/model.md, "Speed").
+pub const LANES: usize = 8;
+
+type V = [f64; LANES];
+
+/// `sin_cos` of every element of an array.
+pub(crate) trait LaneSinCos {
+    /// `(sin x, cos x)` per element.
+    fn sin_cos<const M: usize>(x: &[f64; M]) -> ([f64; M], [f64; M]);
+}
+
+/// The standard library's (glibc's) `sin_cos`, element by element: the
+/// scalar path's bits, for tests.
+pub(crate) struct StdSinCos;
+
+impl LaneSinCos for StdSinCos {
+    #[inline(always)]
+    fn sin_cos<const M: usize>(x: &[f64; M]) -> ([f64; M], [f64; M]) {
+        let mut s = [0.0; M];
+        let mut c = [0.0; M];
+        for i in 0..M {
+            (s[i], c[i]) = x[i].sin_cos();
+        }
+        (s, c)
+    }
+}
+
+/// A branch-free `sin_cos` that LLVM vectorises: Cody-Waite reduction by
+/// pi/2 with musl's three-part pi/2 (`src/math/__rem_pio2.c`) and musl's
+/// minimax kernels on [-pi/4, pi/4] (`src/math/__sin.c`, `__cos.c`, from
+/// FreeBSD msun / Sun fdlibm), without their tail term. Error ~1 ulp
+/// (unit test: within 2 ulp of 1 of the standard library's). Written here
+/// because libm crates are scalar and branchy (Payne-Hanek reduction for
+/// huge arguments), so they do not vectorise, and SIMD crates pick their
+/// instruction set at compile time (SSE2 in a default build) or need
+/// nightly; this one gives the same bits with and without AVX2. Arguments
+/// beyond [`POLY_SIN_COS_MAX_ARG`] fall back to the standard library.
+pub(crate) struct PolySinCos;
+
+/// Largest |x| the reduction is exact for, rad: the first two parts of
+/// pi/2 have 33 significant bits, so q * part is exact for |q| < 2^20
+/// (musl `__rem_pio2`'s medium-size bound, |x| < 2^20 pi/2).
+pub(crate) const POLY_SIN_COS_MAX_ARG: f64 = 1_048_576.0 * std::f64::consts::FRAC_PI_2;
+/// 1.5 * 2^52: adding and subtracting it rounds to the nearest integer
+/// (|x| < 2^51), and the sum's low mantissa bits are that integer.
+const ROUND_MAGIC: f64 = 6_755_399_441_055_744.0;
+// pi/2 in three parts (musl __rem_pio2.c pio2_1, pio2_2, pio2_2t).
+const PIO2_1: f64 = 1.570_796_326_734_125_614_17e+00;
+const PIO2_2: f64 = 6.077_100_506_303_965_976_60e-11;
+const PIO2_2T: f64 = 2.022_266_248_795_950_631_54e-21;
+// musl __sin.c.
+const S1: f64 = -1.666_666_666_666_663_243_48e-01;
+const S2: f64 = 8.333_333_333_322_489_461_24e-03;
+const S3: f64 = -1.984_126_982_985_794_931_34e-04;
+const S4: f64 = 2.755_731_370_707_006_767_89e-06;
+const S5: f64 = -2.505_076_025_340_686_341_95e-08;
+const S6: f64 = 1.589_690_995_211_550_102_21e-10;
+// musl __cos.c.
+const COS1: f64 = 4.166_666_666_666_660_190_37e-02;
+const COS2: f64 = -1.388_888_888_887_410_957_49e-03;
+const COS3: f64 = 2.480_158_728_947_672_941_78e-05;
+const COS4: f64 = -2.755_731_435_139_066_330_35e-07;
+const COS5: f64 = 2.087_572_321_298_174_827_90e-09;
+const COS6: f64 = -1.135_964_755_778_819_482_65e-11;
+
+impl LaneSinCos for PolySinCos {
+    #[inline(always)]
+    fn sin_cos<const M: usize>(x: &[f64; M]) -> ([f64; M], [f64; M]) {
+        if !x.iter().all(|v| v.abs() <= POLY_SIN_COS_MAX_ARG) {
+            return StdSinCos::sin_cos(x);
+        }
+        let mut s = [0.0; M];
+        let mut c = [0.0; M];
+        for i in 0..M {
+            let xi = x[i];
+            let shifted = xi * FRAC_2_PI + ROUND_MAGIC;
+            let quadrant = shifted.to_bits();
+            let q = shifted - ROUND_MAGIC;
+            let r = ((xi - q * PIO2_1) - q * PIO2_2) - q * PIO2_2T;
+            let z = r * r;
+            let w = z * z;
+            let rs = S2 + z * (S3 + z * S4) + z * w * (S5 + z * S6);
+            let sin_r = r + z * r * (S1 + z * rs);
+            let rc = z * (COS1 + z * (COS2 + z * COS3)) + w * w * (COS4 + z * (COS5 + z * COS6));
+            let hz = 0.5 * z;
+            let one_hz = 1.0 - hz;
+            let cos_r = one_hz + (((1.0 - one_hz) - hz) + z * rc);
+            // x = q pi/2 + r: odd q swaps sin and cos; q mod 4 in {2, 3}
+            // negates the sine, {1, 2} the cosine.
+            let (a, b) = if quadrant & 1 == 0 {
+                (sin_r, cos_r)
+            } else {
+                (cos_r, sin_r)
+            };
+            s[i] = f64::from_bits(a.to_bits() ^ ((quadrant & 2) << 62));
+            c[i] = f64::from_bits(b.to_bits() ^ ((quadrant.wrapping_add(1) & 2) << 62));
+        }
+        (s, c)
+    }
+}
+
+/// The right-hand side's coefficients, one lane per point
+/// ([`LaneCoefficients`] in structure-of-arrays form).
+#[derive(Debug, Clone, Copy)]
+struct LaneParams {
+    wm: [V; 2],
+    mean: [V; 2],
+    eps: [V; 2],
+    /// sin, cos of the stiffness phases.
+    ks: [V; 2],
+    kc: [V; 2],
+    /// sin, cos of the mesh-error phases.
+    es: [V; 2],
+    ec: [V; 2],
+    error_accel: [V; 2],
+    backlash: [V; 2],
+    damping: [V; 2],
+    inv_mass: [V; 3],
+    load: [V; 2],
+    drop: [V; 2],
+}
+
+impl LaneParams {
+    fn zero() -> Self {
+        let z = [0.0; LANES];
+        Self {
+            wm: [z; 2],
+            mean: [z; 2],
+            eps: [z; 2],
+            ks: [z; 2],
+            kc: [z; 2],
+            es: [z; 2],
+            ec: [z; 2],
+            error_accel: [z; 2],
+            backlash: [z; 2],
+            damping: [z; 2],
+            inv_mass: [z; 3],
+            load: [z; 2],
+            drop: [z; 2],
+        }
+    }
+
+    fn set(&mut self, l: usize, c: &LaneCoefficients) {
+        for s in 0..2 {
+            self.wm[s][l] = c.mesh_rad_per_s[s];
+            self.mean[s][l] = c.mean_stiffness[s];
+            self.eps[s][l] = c.stiffness_variation[s];
+            self.ks[s][l] = c.stiffness_phase_sc[s][0];
+            self.kc[s][l] = c.stiffness_phase_sc[s][1];
+            self.es[s][l] = c.error_phase_sc[s][0];
+            self.ec[s][l] = c.error_phase_sc[s][1];
+            self.error_accel[s][l] = c.error_accel[s];
+            self.backlash[s][l] = c.half_backlash[s];
+            self.damping[s][l] = c.damping[s];
+            self.load[s][l] = c.load[s];
+            self.drop[s][l] = c.fault_drop[s];
+        }
+        for m in 0..3 {
+            self.inv_mass[m][l] = c.inv_mass[m];
+        }
+    }
+}
+
+/// The model's right-hand side ([`GearModel`]'s `OdeSystem::rhs`, same
+/// operations in the same order) for every lane; `on` is 1 where the
+/// fault pulse is on, else 0 (`k - drop * 0` is `k` exactly).
+#[inline(always)]
+fn rhs<S: LaneSinCos>(p: &LaneParams, t: &V, y: &[V; 4], on: &V) -> [V; 4] {
+    let mut arg = [0.0; 2 * LANES];
+    for l in 0..LANES {
+        arg[l] = p.wm[0][l] * t[l];
+        arg[LANES + l] = p.wm[1][l] * t[l];
+    }
+    let (sn, cs) = S::sin_cos(&arg);
+    let mut out = [[0.0; LANES]; 4];
+    for l in 0..LANES {
+        let mut k = [0.0; 2];
+        let mut e = [0.0; 2];
+        let mut f = [0.0; 2];
+        for s in 0..2 {
+            let (a, b) = (sn[s * LANES + l], cs[s * LANES + l]);
+            let first = a * p.kc[s][l] + b * p.ks[s][l];
+            k[s] = p.mean[s][l] * (1.0 + p.eps[s][l] * first) - p.drop[s][l] * on[l];
+            e[s] = -p.error_accel[s][l] * (a * p.ec[s][l] + b * p.es[s][l]);
+            f[s] = k[s] * dead_zone(y[2 * s][l], p.backlash[s][l])
+                + p.damping[s][l] * y[2 * s + 1][l];
+        }
+        let [i1, i2, i3] = [p.inv_mass[0][l], p.inv_mass[1][l], p.inv_mass[2][l]];
+        out[0][l] = y[1][l];
+        out[1][l] = p.load[0][l] - f[0] * i1 + f[1] * i2 - e[0];
+        out[2][l] = y[3][l];
+        out[3][l] = p.load[1][l] + f[0] * i2 - f[1] * i3 - e[1];
+    }
+    out
+}
+
+/// Inputs of one lockstep trial step.
+#[derive(Debug, Clone, Copy)]
+struct TrialIn {
+    t: V,
+    h: V,
+    /// Stage times are capped here (just before a pulse edge the step lands on).
+    t_cap: V,
+    on: V,
+    y: [V; 4],
+    k1: [V; 4],
+    atol: [V; 4],
+    rtol: V,
+}
+
+/// Results of one lockstep trial step: new state, stages, error norm.
+#[derive(Debug, Clone, Copy)]
+struct TrialOut {
+    y_new: [V; 4],
+    k: [[V; 4]; 7],
+    err: V,
+}
+
+/// `y + h * sum_j a_j k_j` per component and lane.
+#[inline(always)]
+fn combine<const J: usize>(y: &[V; 4], h: &V, k: &[[V; 4]; 7], a: [f64; J]) -> [V; 4] {
+    let mut out = [[0.0; LANES]; 4];
+    for i in 0..4 {
+        for l in 0..LANES {
+            let mut acc = a[0] * k[0][i][l];
+            for j in 1..J {
+                acc += a[j] * k[j][i][l];
+            }
+            out[i][l] = y[i][l] + h[l] * acc;
+        }
+    }
+    out
+}
+
+/// One Dormand-Prince trial for all lanes (`Dopri5::trial`'s arithmetic).
+#[inline(always)]
+fn trial_impl<S: LaneSinCos>(p: &LaneParams, inp: &TrialIn, out: &mut TrialOut) {
+    let (t, h) = (&inp.t, &inp.h);
+    let tc = |c: f64| -> V { std::array::from_fn(|l| (t[l] + c * h[l]).min(inp.t_cap[l])) };
+    let k = &mut out.k;
+    k[0] = inp.k1;
+    let mut ys = [[0.0; LANES]; 4];
+    for i in 0..4 {
+        for l in 0..LANES {
+            ys[i][l] = inp.y[i][l] + h[l] * A21 * k[0][i][l];
+        }
+    }
+    k[1] = rhs::<S>(p, &tc(C2), &ys, &inp.on);
+    let ys = combine(&inp.y, h, k, [A31, A32]);
+    k[2] = rhs::<S>(p, &tc(C3), &ys, &inp.on);
+    let ys = combine(&inp.y, h, k, [A41, A42, A43]);
+    k[3] = rhs::<S>(p, &tc(C4), &ys, &inp.on);
+    let ys = combine(&inp.y, h, k, [A51, A52, A53, A54]);
+    k[4] = rhs::<S>(p, &tc(C5), &ys, &inp.on);
+    let ys = combine(&inp.y, h, k, [A61, A62, A63, A64, A65]);
+    k[5] = rhs::<S>(p, &tc(1.0), &ys, &inp.on);
+    // b_2 = 0: the fifth-order weights skip k2 (index 1).
+    let mut y_new = [[0.0; LANES]; 4];
+    for i in 0..4 {
+        for l in 0..LANES {
+            y_new[i][l] = inp.y[i][l]
+                + h[l]
+                    * (A71 * k[0][i][l]
+                        + A73 * k[2][i][l]
+                        + A74 * k[3][i][l]
+                        + A75 * k[4][i][l]
+                        + A76 * k[5][i][l]);
+        }
+    }
+    k[6] = rhs::<S>(p, &tc(1.0), &y_new, &inp.on);
+    let mut sum = [0.0; LANES];
+    for i in 0..4 {
+        for l in 0..LANES {
+            let e = h[l]
+                * (E1 * k[0][i][l]
+                    + E3 * k[2][i][l]
+                    + E4 * k[3][i][l]
+                    + E5 * k[4][i][l]
+                    + E6 * k[5][i][l]
+                    + E7 * k[6][i][l]);
+            let sk = inp.atol[i][l] + inp.rtol[l] * inp.y[i][l].abs().max(y_new[i][l].abs());
+            sum[l] += (e / sk) * (e / sk);
+        }
+    }
+    out.y_new = y_new;
+    out.err = std::array::from_fn(|l| (sum[l] / 4.0).sqrt());
+}
+
+/// The trial compiled for AVX2 (same operations, no FMA contraction:
+/// Rust never fuses, so the bits equal the portable build's).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn trial_avx2<S: LaneSinCos>(p: &LaneParams, inp: &TrialIn, out: &mut TrialOut) {
+    trial_impl::<S>(p, inp, out)
+}
+
+fn trial_portable<S: LaneSinCos>(p: &LaneParams, inp: &TrialIn, out: &mut TrialOut) {
+    trial_impl::<S>(p, inp, out)
+}
+
+/// Which build of the trial runs, chosen once per ensemble.
+type TrialFn = fn(&LaneParams, &TrialIn, &mut TrialOut);
+
+fn pick_trial<S: LaneSinCos>() -> TrialFn {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2 (checked just above).
+            return |p, inp, out| unsafe { trial_avx2::<S>(p, inp, out) };
+        }
+    }
+    trial_portable::<S>
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Phase {
+    Transient,
+    Record,
+}
+
+/// One point's constants and progress in a lane.
+struct Lane<'a> {
+    index: usize,
+    model: &'a GearModel,
+    point: BifurcationPoint,
+    pulse: Option<PulseTrain>,
+    phase: Phase,
+    // Integrator (the fields of `Dopri5`).
+    t: f64,
+    h: f64,
+    facold: f64,
+    reject_last: bool,
+    next_disc: Option<f64>,
+    t_stop: f64,
+    tol: Tolerances<4>,
+    t_old: f64,
+    h_old: f64,
+    attempts: u64,
+    /// The derivative at (t, y) must be evaluated (start, pulse edge).
+    need_k1: bool,
+    /// The initial step must be chosen (start of a phase).
+    need_h0: bool,
+    // The trial prepared for this round.
+    ready: bool,
+    lands: bool,
+    on_edge: bool,
+    target: f64,
+    h_try: f64,
+    // The point.
+    strobe_s: f64,
+    k0: f64,
+    k0_index: usize,
+    strobes: usize,
+    t_record: f64,
+    t_last: f64,
+    scale: [f64; 4],
+    record_tol: Tolerances<4>,
+    detector: Option<ReturnDetector>,
+    det: Option<ReturnDetector>,
+    /// Next transient strobe index and the shortcut's target index.
+    k: usize,
+    target_k: Option<usize>,
+    section: Vec<[f64; 4]>,
+    lag: Option<usize>,
+    accepted: u64,
+    rejected: u64,
+    rhs_evaluations: u64,
+}
+
+/// Where a lane's point stands after an event.
+enum Event {
+    Running,
+    Done,
+}
+
+/// `LANES` points in lockstep.
+struct Ensemble<'a> {
+    options: &'a BifurcationOptions,
+    max_steps: u64,
+    params: LaneParams,
+    lanes: Vec<Option<Lane<'a>>>,
+    y: [V; 4],
+    k1: [V; 4],
+    y_old: [V; 4],
+    on: V,
+    out: TrialOut,
+    trial: TrialFn,
+}
+
+fn lane_of(a: &[V; 4], l: usize) -> [f64; 4] {
+    std::array::from_fn(|i| a[i][l])
+}
+
+fn set_lane(a: &mut [V; 4], l: usize, v: &[f64; 4]) {
+    for i in 0..4 {
+        a[i][l] = v[i];
+    }
+}
+
+fn all_finite(y: &[f64; 4]) -> bool {
+    y.iter().all(|v| v.is_finite())
+}
+
+impl<'a> Ensemble<'a> {
+    fn new<S: LaneSinCos>(options: &'a BifurcationOptions) -> Self {
+        let z = [[0.0; LANES]; 4];
+        Self {
+            options,
+            max_steps: StepperOptions::<4>::new(Tolerances::uniform(1.0, 1.0)).max_steps,
+            params: LaneParams::zero(),
+            lanes: (0..LANES).map(|_| None).collect(),
+            y: z,
+            k1: z,
+            y_old: z,
+            on: [0.0; LANES],
+            out: TrialOut {
+                y_new: z,
+                k: [z; 7],
+                err: [0.0; LANES],
+            },
+            trial: pick_trial::<S>(),
+        }
+    }
+
+    /// Puts point `index` (a model the ensemble can run) into lane `l`.
+    fn load(&mut self, l: usize, index: usize, model: &'a GearModel, c: &LaneCoefficients) {
+        let options = self.options;
+        self.params.set(l, c);
+        let strobe_s = options.strobe.period_s(model);
+        let transient_s = options.transient.seconds(model);
+        let strobes = (options.record.seconds(model) / strobe_s).round() as usize;
+        let k0 = (transient_s / strobe_s).ceil();
+        let transient_rtol = options.transient_rtol.max(options.rtol);
+        let detector = options
+            .periodic_shortcut
+            .then(|| ReturnDetector::new(model, strobe_s, options.max_period))
+            .flatten();
+        set_lane(&mut self.y, l, &model.static_equilibrium());
+        let t_record = k0 * strobe_s;
+        self.lanes[l] = Some(Lane {
+            index,
+            model,
+            point: empty_point(model),
+            pulse: c.pulse,
+            phase: Phase::Transient,
+            t: 0.0,
+            h: 0.0,
+            facold: FACOLD_MIN,
+            reject_last: false,
+            next_disc: None,
+            t_stop: t_record,
+            tol: model.tolerances(transient_rtol, DEFAULT_ATOL_B1),
+            t_old: 0.0,
+            h_old: 0.0,
+            attempts: 0,
+            need_k1: true,
+            need_h0: true,
+            ready: false,
+            lands: false,
+            on_edge: false,
+            target: 0.0,
+            h_try: 0.0,
+            strobe_s,
+            k0,
+            k0_index: k0 as usize,
+            strobes,
+            t_record,
+            t_last: (k0 + (strobes - 1) as f64) * strobe_s,
+            scale: dimensionless_scale(model),
+            record_tol: model.tolerances(options.rtol, DEFAULT_ATOL_B1),
+            det: detector.clone(),
+            detector,
+            k: 1,
+            target_k: None,
+            section: Vec::with_capacity(strobes),
+            lag: None,
+            accepted: 0,
+            rejected: 0,
+            // `Dopri5::new`: the derivative and the initial-step probe.
+            rhs_evaluations: 2,
+        });
+    }
+
+    /// Evaluates the right-hand side of lane `l` alone at (t, y).
+    fn rhs_one<S: LaneSinCos>(&self, l: usize, t: f64, y: &[f64; 4], on: bool) -> [f64; 4] {
+        let mut tv = [0.0; LANES];
+        let mut yv = self.y;
+        let mut onv = self.on;
+        tv[l] = t;
+        set_lane(&mut yv, l, y);
+        onv[l] = f64::from(u8::from(on));
+        lane_of(&rhs::<S>(&self.params, &tv, &yv, &onv), l)
+    }
+
+    /// The derivative (and, at a phase start, the initial step) of lane
+    /// `l`: `Dopri5::reset` / `after_landing`.
+    fn refresh<S: LaneSinCos>(&mut self, l: usize) -> Result<(), IntegratorError> {
+        let lane = self.lanes[l].as_ref().expect("active lane");
+        let (t, pulse, tol, need_h0) = (lane.t, lane.pulse, lane.tol, lane.need_h0);
+        let y = lane_of(&self.y, l);
+        let on = pulse.is_some_and(|p| p.is_on(t));
+        let k1 = self.rhs_one::<S>(l, t, &y, on);
+        if !all_finite(&y) || !all_finite(&k1) {
+            return Err(IntegratorError::NonFinite {
+                t,
+                state: y.to_vec(),
+            });
+        }
+        set_lane(&mut self.k1, l, &k1);
+        self.on[l] = f64::from(u8::from(on));
+        let h0 = need_h0.then(|| {
+            // dopri5.f HINIT, as `Dopri5::initial_step` (max_step unlimited).
+            let h_max = f64::INFINITY;
+            let (mut dnf, mut dny) = (0.0, 0.0);
+            for i in 0..4 {
+                let sk = tol.atol[i] + tol.rtol * y[i].abs();
+                dnf += (k1[i] / sk).powi(2);
+                dny += (y[i] / sk).powi(2);
+            }
+            let mut h = if dnf <= 1e-10 || dny <= 1e-10 {
+                1e-6
+            } else {
+                (dny / dnf).sqrt() * 0.01
+            };
+            h = h.min(h_max);
+            let y1: [f64; 4] = std::array::from_fn(|i| y[i] + h * k1[i]);
+            let on1 = pulse.is_some_and(|p| p.is_on(t + h));
+            let f1 = self.rhs_one::<S>(l, t + h, &y1, on1);
+            let der2: f64 = (0..4)
+                .map(|i| {
+                    let sk = tol.atol[i] + tol.rtol * y[i].abs();
+                    ((f1[i] - k1[i]) / sk).powi(2)
+                })
+                .sum();
+            let der2 = der2.sqrt() / h;
+            let der12 = der2.abs().max(dnf.sqrt());
+            let h1 = if der12 <= 1e-15 || !der12.is_finite() {
+                (h * 1e-3).max(1e-6)
+            } else {
+                (0.01 / der12).powf(1.0 / ORDER as f64)
+            };
+            (100.0 * h).min(h1).min(h_max)
+        });
+        let lane = self.lanes[l].as_mut().expect("active lane");
+        lane.next_disc = pulse.map(|p| p.next_edge(t));
+        if let Some(h) = h0 {
+            lane.h = h;
+        }
+        lane.need_k1 = false;
+        lane.need_h0 = false;
+        lane.ready = false;
+        Ok(())
+    }
+
+    /// State of lane `l` at strobe time `ts` as `Dopri5::dense_into` gives
+    /// it after the last accepted step (the current state when `ts` is now
+    /// or the dense output is unavailable, as `sweep_point` falls back).
+    fn strobe_state(&self, l: usize, ts: f64) -> [f64; 4] {
+        let lane = self.lanes[l].as_ref().expect("active lane");
+        let y = lane_of(&self.y, l);
+        if ts == lane.t || !(ts >= lane.t_old && ts <= lane.t) || lane.h_old == 0.0 {
+            return y;
+        }
+        let h = lane.h_old;
+        let k = &self.out.k;
+        let theta = (ts - lane.t_old) / h;
+        let theta1 = 1.0 - theta;
+        std::array::from_fn(|i| {
+            let y_old = self.y_old[i][l];
+            let ydiff = y[i] - y_old;
+            let bspl = h * k[0][i][l] - ydiff;
+            let r3 = ydiff - h * k[6][i][l] - bspl;
+            let r4 = h
+                * (D1 * k[0][i][l]
+                    + D3 * k[2][i][l]
+                    + D4 * k[3][i][l]
+                    + D5 * k[4][i][l]
+                    + D6 * k[5][i][l]
+                    + D7 * k[6][i][l]);
+            y_old + theta * (ydiff + theta1 * (bspl + theta * (r3 + theta1 * r4)))
+        })
+    }
+
+    /// After lane `l`'s time moved (or a phase began): strobes, the
+    /// shortcut, the end of the transient or of the record.
+    fn events(&mut self, l: usize) -> Event {
+        loop {
+            let lane = self.lanes[l].as_ref().expect("active lane");
+            match lane.phase {
+                Phase::Transient => {
+                    let mut y_record = None;
+                    if lane.det.is_some() {
+                        let (mut k, mut target_k) = (lane.k, lane.target_k);
+                        let (k0_index, strobe_s, t, scale) =
+                            (lane.k0_index, lane.strobe_s, lane.t, lane.scale);
+                        while k < k0_index && (k as f64) * strobe_s <= t {
+                            let y = self.strobe_state(l, k as f64 * strobe_s);
+                            if target_k == Some(k) {
+                                y_record = Some(y);
+                                break;
+                            }
+                            if target_k.is_none() {
+                                let p = std::array::from_fn(|i| y[i] * scale[i]);
+                                let lane = self.lanes[l].as_mut().expect("active lane");
+                                let det = lane.det.as_mut().expect("detector");
+                                if let Some(q) = det.push(p) {
+                                    target_k = Some(k + (k0_index - k) % q);
+                                    if target_k == Some(k) {
+                                        y_record = Some(y);
+                                        break;
+                                    }
+                                }
+                            }
+                            k += 1;
+                        }
+                        let lane = self.lanes[l].as_mut().expect("active lane");
+                        lane.k = k;
+                        lane.target_k = target_k;
+                    }
+                    let lane = self.lanes[l].as_ref().expect("active lane");
+                    if y_record.is_none() && lane.t >= lane.t_record {
+                        y_record = Some(lane_of(&self.y, l));
+                    }
+                    let Some(y) = y_record else {
+                        return Event::Running;
+                    };
+                    // `Dopri5::new` at the record's start.
+                    set_lane(&mut self.y, l, &y);
+                    let lane = self.lanes[l].as_mut().expect("active lane");
+                    lane.phase = Phase::Record;
+                    lane.t = lane.t_record;
+                    lane.t_old = lane.t;
+                    lane.h_old = 0.0;
+                    lane.t_stop = lane.t_last;
+                    lane.tol = lane.record_tol;
+                    lane.facold = FACOLD_MIN;
+                    lane.reject_last = false;
+                    lane.attempts = 0;
+                    lane.need_k1 = true;
+                    lane.need_h0 = true;
+                    lane.rhs_evaluations += 2;
+                    lane.det = lane.detector.take();
+                }
+                Phase::Record => {
+                    let (k0, strobe_s, t, scale) = (lane.k0, lane.strobe_s, lane.t, lane.scale);
+                    loop {
+                        let lane = self.lanes[l].as_ref().expect("active lane");
+                        if lane.section.len() >= lane.strobes || lane.lag.is_some() {
+                            return Event::Done;
+                        }
+                        let ts = (k0 + lane.section.len() as f64) * strobe_s;
+                        if ts > t {
+                            return Event::Running;
+                        }
+                        let y = self.strobe_state(l, ts);
+                        let p: [f64; 4] = std::array::from_fn(|i| y[i] * scale[i]);
+                        let lane = self.lanes[l].as_mut().expect("active lane");
+                        lane.section.push(p);
+                        lane.lag = lane.det.as_mut().and_then(|d| d.push(p));
+                    }
+                }
+            }
+        }
+    }
+
+    /// Makes lane `l` ready for a trial (`Dopri5::step` up to the trial),
+    /// landing without a step when already on the target.
+    fn prepare(&mut self, l: usize) -> Result<Event, IntegratorError> {
+        let lane = self.lanes[l].as_mut().expect("active lane");
+        lane.ready = false;
+        if lane.attempts >= self.max_steps {
+            return Err(IntegratorError::MaxSteps {
+                t: lane.t,
+                t_end: lane.t_stop,
+                max_steps: self.max_steps,
+                state: lane_of(&self.y, l).to_vec(),
+            });
+        }
+        let (target, on_edge) = match lane.next_disc {
+            Some(d) if d <= lane.t_stop => (d, true),
+            _ => (lane.t_stop, false),
+        };
+        let remaining = target - lane.t;
+        if remaining <= SNAP_ULPS * f64::EPSILON * lane.t.abs().max(1.0) {
+            lane.t = target;
+            lane.t_old = target;
+            lane.h_old = 0.0;
+            if on_edge {
+                lane.need_k1 = true;
+                lane.rhs_evaluations += 1;
+            }
+            return Ok(self.events(l));
+        }
+        // `StepperOptions` defaults: min_step_rel 1e-13, min_step_abs
+        // 1e-300, max_step unlimited.
+        let defaults = StepperOptions::new(lane.tol);
+        let min_step = (defaults.min_step_rel * lane.t.abs()).max(defaults.min_step_abs);
+        let mut h = lane.h.min(defaults.max_step);
+        let lands = h * (1.0 + STRETCH) >= remaining;
+        if lands {
+            h = remaining;
+        }
+        if h < min_step {
+            return Err(IntegratorError::StepTooSmall {
+                t: lane.t,
+                step: h,
+                min_step,
+                state: lane_of(&self.y, l).to_vec(),
+            });
+        }
+        lane.ready = true;
+        lane.lands = lands;
+        lane.on_edge = on_edge;
+        lane.target = target;
+        lane.h_try = h;
+        Ok(Event::Running)
+    }
+
+    /// Accepts or rejects lane `l`'s trial (`Dopri5::step` after the trial).
+    fn conclude(&mut self, l: usize) -> Result<Event, IntegratorError> {
+        let err = self.out.err[l];
+        let y_new = lane_of(&self.out.y_new, l);
+        let k7 = lane_of(&self.out.k[6], l);
+        let lane = self.lanes[l].as_mut().expect("active lane");
+        lane.ready = false;
+        lane.attempts += 1;
+        lane.rhs_evaluations += 6;
+        let h = lane.h_try;
+        let finite = err.is_finite() && all_finite(&y_new) && all_finite(&k7);
+        if finite && err <= 1.0 {
+            let fac11 = err.powf(EXPO1);
+            let fac =
+                (fac11 / lane.facold.powf(BETA) / SAFETY).clamp(1.0 / FAC_MAX, 1.0 / FAC_MIN);
+            let mut h_new = h / fac;
+            lane.facold = err.max(FACOLD_MIN);
+            if lane.reject_last {
+                h_new = h_new.min(h);
+            }
+            lane.reject_last = false;
+            lane.accepted += 1;
+            lane.t_old = lane.t;
+            lane.h_old = h;
+            lane.t = if lane.lands {
+                lane.target
+            } else {
+                lane.t + h
+            };
+            lane.h = if lane.lands { h_new.max(lane.h) } else { h_new };
+            if lane.lands && lane.on_edge {
+                lane.need_k1 = true;
+                lane.rhs_evaluations += 1;
+            }
+            for i in 0..4 {
+                self.y_old[i][l] = self.y[i][l];
+                self.y[i][l] = y_new[i];
+                self.k1[i][l] = k7[i];
+            }
+            return Ok(self.events(l));
+        }
+        lane.rejected += 1;
+        lane.reject_last = true;
+        let shrink = if finite {
+            (err.powf(EXPO1) / SAFETY).min(1.0 / FAC_MIN)
+        } else {
+            1.0 / FAC_MIN
+        };
+        lane.h = h / shrink;
+        let defaults = StepperOptions::new(lane.tol);
+        let min_step = (defaults.min_step_rel * lane.t.abs()).max(defaults.min_step_abs);
+        if !finite && lane.h < min_step {
+            return Err(IntegratorError::NonFinite {
+                t: lane.t,
+                state: lane_of(&self.y, l).to_vec(),
+            });
+        }
+        Ok(Event::Running)
+    }
+
+    /// Ends lane `l`'s point: the finished point, or the failed one.
+    fn finish(&mut self, l: usize, failure: Option<IntegratorError>) -> (usize, BifurcationPoint) {
+        let mut lane = self.lanes[l].take().expect("active lane");
+        match failure {
+            Some(e) => {
+                // As `sweep_point`: the error, no strobes, no counts.
+                lane.point.error = Some(OrbitError::from(e).to_string());
+            }
+            None => {
+                if let Some(q) = lane.lag {
+                    while lane.section.len() < lane.strobes {
+                        lane.section.push(lane.section[lane.section.len() - q]);
+                    }
+                }
+                lane.point.steps = lane.accepted;
+                lane.point.rejected_steps = lane.rejected;
+                lane.point.rhs_evaluations = lane.rhs_evaluations;
+                finish_point(lane.model, self.options, &lane.section, &mut lane.point);
+            }
+        }
+        (lane.index, lane.point)
+    }
+
+    /// Runs jobs taken from `next` until none is left, pushing each
+    /// finished point with its index.
+    fn run<S: LaneSinCos>(
+        &mut self,
+        jobs: &'a [(GearModel, Option<LaneCoefficients>)],
+        next: &AtomicUsize,
+        progress: &(dyn Fn() + Sync),
+        results: &mut Vec<(usize, BifurcationPoint)>,
+    ) {
+        let mut exhausted = false;
+        loop {
+            let mut active = 0;
+            for l in 0..LANES {
+                // Fill the lane, settle its pending evaluations and events,
+                // prepare its trial; finished points leave the lane.
+                loop {
+                    if self.lanes[l].is_none() {
+                        if exhausted {
+                            break;
+                        }
+                        let index = next.fetch_add(1, Ordering::Relaxed);
+                        let Some((model, coefficients)) = jobs.get(index) else {
+                            exhausted = true;
+                            break;
+                        };
+                        match coefficients {
+                            Some(c) => self.load(l, index, model, c),
+                            None => {
+                                results.push((index, sweep_point(model, self.options)));
+                                progress();
+                                continue;
+                            }
+                        }
+                    }
+                    let lane = self.lanes[l].as_ref().expect("active lane");
+                    let step = if lane.need_k1 {
+                        self.refresh::<S>(l).map(|()| Event::Running)
+                    } else {
+                        self.prepare(l)
+                    };
+                    match step {
+                        Ok(Event::Running) => {
+                            if self.lanes[l].as_ref().is_some_and(|x| x.ready) {
+                                active += 1;
+                                break;
+                            }
+                        }
+                        Ok(Event::Done) => {
+                            results.push(self.finish(l, None));
+                            progress();
+                        }
+                        Err(e) => {
+                            results.push(self.finish(l, Some(e)));
+                            progress();
+                        }
+                    }
+                }
+            }
+            if active == 0 {
+                return;
+            }
+            let mut inp = TrialIn {
+                t: [0.0; LANES],
+                h: [0.0; LANES],
+                t_cap: [f64::INFINITY; LANES],
+                on: self.on,
+                y: self.y,
+                k1: self.k1,
+                atol: [[1.0; LANES]; 4],
+                rtol: [0.0; LANES],
+            };
+            for (l, lane) in self.lanes.iter().enumerate() {
+                let Some(lane) = lane.as_ref().filter(|x| x.ready) else {
+                    continue;
+                };
+                inp.t[l] = lane.t;
+                inp.h[l] = lane.h_try;
+                if lane.lands && lane.on_edge {
+                    inp.t_cap[l] = lane.target.next_down();
+                }
+                for i in 0..4 {
+                    inp.atol[i][l] = lane.tol.atol[i];
+                }
+                inp.rtol[l] = lane.tol.rtol;
+            }
+            (self.trial)(&self.params, &inp, &mut self.out);
+            for l in 0..LANES {
+                if !self.lanes[l].as_ref().is_some_and(|x| x.ready) {
+                    continue;
+                }
+                match self.conclude(l) {
+                    Ok(Event::Running) => {}
+                    Ok(Event::Done) => {
+                        results.push(self.finish(l, None));
+                        progress();
+                    }
+                    Err(e) => {
+                        results.push(self.finish(l, Some(e)));
+                        progress();
+                    }
+                }
+            }
+        }
+    }
+}
+
+fn empty_point(model: &GearModel) -> BifurcationPoint {
+    BifurcationPoint {
+        omega1: model.omega1(),
+        input_speed_rpm: model.input_speed_rpm(),
+        faulty: model.fault_pulse().is_some(),
+        x1_over_b1: Vec::new(),
+        x2_over_b2: Vec::new(),
+        class: None,
+        distinct_points: 0,
+        zero_one_k: None,
+        error: None,
+        steps: 0,
+        rejected_steps: 0,
+        rhs_evaluations: 0,
+    }
+}
+
+/// Whether the ensemble can run this model's point as `sweep_point` would:
+/// the first-harmonic stiffness and the lengths `sweep_point` accepts
+/// (otherwise `sweep_point` runs it, and reports the error).
+fn lane_coefficients(model: &GearModel, options: &BifurcationOptions) -> Option<LaneCoefficients> {
+    let strobe_s = options.strobe.period_s(model);
+    let transient_s = options.transient.seconds(model);
+    let strobes = (options.record.seconds(model) / strobe_s).round() as usize;
+    if strobes < 2 || transient_s.is_nan() || transient_s < 0.0 {
+        return None;
+    }
+    model.lane_coefficients()
+}
+
+/// The points of `models`, in their order, by lockstep ensembles of
+/// [`LANES`] on every thread of rayon's pool; `progress()` after each.
+pub(crate) fn sweep_lockstep<S: LaneSinCos>(
+    models: Vec<GearModel>,
+    options: &BifurcationOptions,
+    progress: &(dyn Fn() + Sync),
+) -> Vec<BifurcationPoint> {
+    let jobs: Vec<(GearModel, Option<LaneCoefficients>)> = models
+        .into_iter()
+        .map(|m| {
+            let c = lane_coefficients(&m, options);
+            (m, c)
+        })
+        .collect();
+    let next = AtomicUsize::new(0);
+    let threads = rayon::current_num_threads().min(jobs.len().div_ceil(LANES)).max(1);
+    let mut results: Vec<(usize, BifurcationPoint)> = (0..threads)
+        .into_par_iter()
+        .flat_map_iter(|_| {
+            let mut out = Vec::new();
+            Ensemble::new::<S>(options).run::<S>(&jobs, &next, progress, &mut out);
+            out
+        })
+        .collect();
+    results.sort_by_key(|(i, _)| *i);
+    results.into_iter().map(|(_, p)| p).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::gearbox::Gearbox;
+    use crate::model::bifurcation::{bifurcation_sweep, SHORTCUT_RETURN_TOLERANCE_B1};
+    use crate::model::orbit::OrbitClass;
+    use crate::model::{ModelParams, Span, Speed, ToothFault, DEFAULT_FAULT_DEGREE};
+
+    #[test]
+    fn poly_sin_cos_is_within_two_ulp_of_std() {
+        // Up to 2e4 rad (1600 T1 is 1e4 rad of stage-1 mesh angle), and
+        // near multiples of pi/2 where the reduction cancels.
+        let mut worst: f64 = 0.0;
+        let mut x = [0.0; 8];
+        for n in 0..200_000u32 {
+            for (j, v) in x.iter_mut().enumerate() {
+                let i = f64::from(n * 8 + j as u32);
+                *v = if j % 2 == 0 {
+                    i * 0.0125 + 1e-3 * (i * 0.7).sin()
+                } else {
+                    (i * 0.5).round() * std::f64::consts::FRAC_PI_2 + 1e-9 * (i % 7.0 - 3.0)
+                };
+            }
+            let (s, c) = PolySinCos::sin_cos(&x);
+            let (s0, c0) = StdSinCos::sin_cos(&x);
+            for j in 0..8 {
+                worst = worst.max((s[j] - s0[j]).abs()).max((c[j] - c0[j]).abs());
+            }
+        }
+        assert!(worst <= 2.0 * f64::EPSILON, "max |error| {worst:e}");
+        // Beyond the exact reduction: the standard library.
+        let big = [POLY_SIN_COS_MAX_ARG * 3.0; 2];
+        assert_eq!(PolySinCos::sin_cos(&big), StdSinCos::sin_cos(&big));
+    }
+
+    fn options(omega1: &[f64], shortcut: bool) -> (ModelParams, BifurcationOptions, Vec<GearModel>) {
+        let params = ModelParams::from_gearbox(&Gearbox::seed_bench()).unwrap();
+        let options = BifurcationOptions {
+            transient: Span::MeshPeriods(300.0),
+            record: Span::MeshPeriods(200.0),
+            fault: Some(ToothFault::new(3, DEFAULT_FAULT_DEGREE)),
+            periodic_shortcut: shortcut,
+            ..BifurcationOptions::default()
+        };
+        let mut models = Vec::new();
+        for &w in omega1 {
+            for f in [None, options.fault] {
+                models.push(GearModel::new(params.clone(), Speed::Omega1(w), f).unwrap());
+            }
+        }
+        (params, options, models)
+    }
+
+    /// With the standard library's sin_cos the ensemble is the scalar
+    /// path bit for bit: strobes, classes and work counters, with and
+    /// without the shortcut, more points than lanes (lanes are refilled).
+    #[test]
+    fn ensemble_with_std_sin_cos_is_sweep_point_bit_for_bit() {
+        let omega1 = [0.1, 0.31, 0.45, 0.64, 1.0, 1.4];
+        for shortcut in [true, false] {
+            let (_, options, models) = options(&omega1, shortcut);
+            let scalar: Vec<_> = models.iter().map(|m| sweep_point(m, &options)).collect();
+            let lanes = sweep_lockstep::<StdSinCos>(models, &options, &|| {});
+            assert_eq!(lanes.len(), scalar.len());
+            for (a, b) in lanes.iter().zip(&scalar) {
+                assert_eq!(a, b, "Omega1 {} faulty {}", b.omega1, b.faulty);
+            }
+        }
+    }
+
+    /// With the polynomial sin_cos (the sweep's default) the classes of
+    /// points away from bifurcations (periodic at 0.1, 0.31, 1.4, chaotic
+    /// at 0.64) are the scalar path's, and the strobes and periods of the
+    /// periodic ones agree, strobes within the shortcut's return tolerance
+    /// (`SHORTCUT_RETURN_TOLERANCE_B1`, 1e-4 b1).
+    #[test]
+    fn ensemble_classifies_as_the_scalar_path() {
+        let omega1 = [0.1, 0.31, 0.64, 1.4];
+        let (params, mut options, _) = options(&omega1, true);
+        let mut worst: f64 = 0.0;
+        for &w in &omega1 {
+            options.from = w;
+            options.points = 1;
+            options.lockstep = true;
+            let lanes = bifurcation_sweep(&params, &options, || {}).unwrap();
+            options.lockstep = false;
+            let scalar = bifurcation_sweep(&params, &options, || {}).unwrap();
+            for (a, b) in lanes.iter().zip(&scalar) {
+                let label = format!("Omega1 {w} faulty {}", a.faulty);
+                assert!(a.error.is_none() && b.error.is_none(), "{label}");
+                assert_eq!(a.class, b.class, "{label}");
+                // A chaotic orbit's strobes (and their distinct count)
+                // diverge from any last-bit change; its class does not.
+                if let Some(OrbitClass::Periodic { .. }) = a.class {
+                    assert_eq!(a.distinct_points, b.distinct_points, "{label}");
+                    for (p, q) in a.x1_over_b1.iter().zip(&b.x1_over_b1) {
+                        worst = worst.max((p - q).abs());
+                    }
+                }
+            }
+        }
+        assert!(worst <= SHORTCUT_RETURN_TOLERANCE_B1, "strobes moved {worst:e} b1");
+    }
+}
