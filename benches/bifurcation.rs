@@ -1,14 +1,18 @@
 //! Bifurcation sweep benchmark (issues 3 and 13): 500 values of Omega1 in
 //! 0.1-1.5, each 1200 T1 of transient and 400 T1 recorded, healthy and
-//! faulty, on rayon's global pool (all cores), with the periodic shortcut
-//! and without (the default); every point's period / class / 0-1 verdict is
-//! compared between the two. Then issue 13's one-core case (100 points x
-//! healthy + faulty x 1600 T1, one thread; compare benches/peers.py's numba
-//! RK4), and single orbit analyses at MODEL.md's full lengths. One timed
-//! run each (seconds, too long for criterion's sampling):
-//! `cargo bench --bench bifurcation`. `BIFURCATION_ULP=1` adds the default
-//! sweep with the input torque one ulp up, to count the points a last-bit
-//! perturbation reclassifies.
+//! faulty, on rayon's global pool (all cores), by the defaults (lockstep
+//! ensembles with the periodic shortcut) and by the reference (one point
+//! at a time, the model's own right-hand side, full integration: the
+//! default before issue 13's second session); every point's period /
+//! class / 0-1 verdict is compared between the two. Then issue 13's
+//! one-core case (100 points x healthy + faulty x 1600 T1, one thread;
+//! compare benches/peers.py's numba RK4), and single orbit analyses at
+//! MODEL.md's full lengths. One timed run each (seconds, too long for
+//! criterion's sampling): `cargo bench --bench bifurcation`.
+//! `BIFURCATION_WAYS=1` adds the two ways alone (lockstep without the
+//! shortcut, the shortcut without lockstep); `BIFURCATION_ULP=1` adds the
+//! reference with the input torque one ulp up, to count the points a
+//! last-bit perturbation reclassifies.
 
 use gearfault::gearbox::Gearbox;
 use gearfault::model::bifurcation::{bifurcation_sweep, BifurcationOptions, BifurcationPoint};
@@ -47,12 +51,13 @@ fn sweep(params: &ModelParams, options: &BifurcationOptions, label: &str) -> Vec
     let steps: u64 = points.iter().map(|p| p.steps).sum();
     let failed = points.iter().filter(|p| p.error.is_some()).count();
     println!(
-        "{label}: {} x (healthy + faulty), {:?} + {:?}, rtol {:e}, shortcut {}, {} threads: {:.2} s wall, {cpu:.2} s CPU, {steps} accepted steps, {} rejected, {} rhs, {failed} failed",
+        "{label}: {} x (healthy + faulty), {:?} + {:?}, rtol {:e}, shortcut {}, lockstep {}, {} threads: {:.2} s wall, {cpu:.2} s CPU, {steps} accepted steps, {} rejected, {} rhs, {failed} failed",
         options.points,
         options.transient,
         options.record,
         options.rtol,
         options.periodic_shortcut,
+        options.lockstep,
         rayon::current_num_threads(),
         elapsed.as_secs_f64(),
         points.iter().map(|p| p.rejected_steps).sum::<u64>(),
@@ -61,39 +66,51 @@ fn sweep(params: &ModelParams, options: &BifurcationOptions, label: &str) -> Vec
     points
 }
 
-/// Per-point comparison of two sweeps: the class (period or regime), the
-/// distinct point count and which side of the chaos threshold K falls.
+/// Per-point comparison of two sweeps: which points change regime
+/// (periodic / quasi-periodic / chaotic), which periodic ones change period
+/// (both listed), and how many non-periodic ones only change their
+/// distinct-point count (chaotic strobes move with any last-bit change).
 fn compare(a: &[BifurcationPoint], b: &[BifurcationPoint]) {
-    let mut differ = 0;
+    use gearfault::model::orbit::OrbitClass;
+    let regime = |c: &Option<OrbitClass>| match c {
+        Some(OrbitClass::Periodic { .. }) => 0,
+        Some(OrbitClass::QuasiPeriodic) => 1,
+        Some(OrbitClass::Chaotic) => 2,
+        None => 3,
+    };
+    let (mut regimes, mut periods, mut counts, mut same) = (0, 0, 0, 0);
     for (p, q) in a.iter().zip(b) {
-        let same = p.class == q.class && p.distinct_points == q.distinct_points;
-        if !same {
-            differ += 1;
-            println!(
-                "  differs: Omega1 {:.4} faulty {}: {:?} ({} pts, K {:?}) vs {:?} ({} pts, K {:?})",
-                p.omega1,
-                p.faulty,
-                p.class,
-                p.distinct_points,
-                p.zero_one_k,
-                q.class,
-                q.distinct_points,
-                q.zero_one_k
-            );
-        }
+        let kind = if regime(&p.class) != regime(&q.class) {
+            regimes += 1;
+            "regime"
+        } else if p.class != q.class {
+            periods += 1;
+            "period"
+        } else if p.distinct_points != q.distinct_points {
+            counts += 1;
+            continue;
+        } else {
+            same += 1;
+            continue;
+        };
+        println!(
+            "  {kind} differs: Omega1 {:.4} faulty {}: {:?} ({} pts, K {:?}) vs {:?} ({} pts, K {:?})",
+            p.omega1,
+            p.faulty,
+            p.class,
+            p.distinct_points,
+            p.zero_one_k,
+            q.class,
+            q.distinct_points,
+            q.zero_one_k
+        );
     }
     let periodic = a
         .iter()
-        .filter(|p| {
-            matches!(
-                p.class,
-                Some(gearfault::model::orbit::OrbitClass::Periodic { .. })
-            )
-        })
+        .filter(|p| matches!(p.class, Some(OrbitClass::Periodic { .. })))
         .count();
     println!(
-        "  {} of {} points classified the same ({periodic} periodic)",
-        a.len() - differ,
+        "  of {} points ({periodic} periodic in the first): {regimes} change regime, {periods} change period, {counts} non-periodic ones change only their distinct-point count, {same} identical in class and count",
         a.len()
     );
 }
@@ -108,35 +125,46 @@ fn main() {
         fault: Some(ToothFault::new(3, DEFAULT_FAULT_DEGREE)),
         ..BifurcationOptions::default()
     };
-    let fast = sweep(
-        &params,
-        &BifurcationOptions {
-            periodic_shortcut: true,
-            ..options.clone()
-        },
-        "bifurcation",
-    );
-    let full = sweep(&params, &options, "bifurcation");
+    let reference_options = BifurcationOptions {
+        periodic_shortcut: false,
+        lockstep: false,
+        ..options.clone()
+    };
+    let fast = sweep(&params, &options, "bifurcation, defaults");
+    let full = sweep(&params, &reference_options, "bifurcation, reference");
     compare(&full, &fast);
+    if std::env::var_os("BIFURCATION_WAYS").is_some() {
+        for (shortcut, lockstep) in [(false, true), (true, false)] {
+            let o = BifurcationOptions {
+                periodic_shortcut: shortcut,
+                lockstep,
+                ..options.clone()
+            };
+            compare(&full, &sweep(&params, &o, "bifurcation, one way"));
+        }
+    }
     if std::env::var_os("BIFURCATION_ULP").is_some() {
         // How many points a last-bit change moves, for comparison with the
-        // shortcut's: the input torque one ulp up (load and equilibrium
+        // defaults': the input torque one ulp up (load and equilibrium
         // change by ~1e-16 relative), as any reordering of the right-hand
         // side's arithmetic would perturb the trajectories.
         let mut nudged = params.clone();
         nudged.input_torque_n_m = nudged.input_torque_n_m.next_up();
-        let perturbed = sweep(&nudged, &options, "bifurcation, input torque + 1 ulp");
+        let perturbed = sweep(
+            &nudged,
+            &reference_options,
+            "bifurcation, input torque + 1 ulp",
+        );
         compare(&full, &perturbed);
     }
     let one_core = rayon::ThreadPoolBuilder::new()
         .num_threads(1)
         .build()
         .expect("pool");
-    for shortcut in [true, false] {
+    for o in [&options, &reference_options] {
         let o = BifurcationOptions {
             points: ONE_CORE_POINTS,
-            periodic_shortcut: shortcut,
-            ..options.clone()
+            ..o.clone()
         };
         one_core.install(|| sweep(&params, &o, "one core"));
     }

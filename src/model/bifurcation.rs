@@ -254,8 +254,8 @@ where
         }
     }
     if options.lockstep {
-        use super::ensemble::{sweep_lockstep, PolySinCos};
-        return Ok(sweep_lockstep::<PolySinCos>(jobs, options, &progress));
+        use super::ensemble::{sweep_lockstep, PolyMath};
+        return Ok(sweep_lockstep::<PolyMath>(jobs, options, &progress));
     }
     Ok(jobs
         .par_iter()

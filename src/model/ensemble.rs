@@ -8,12 +8,12 @@
 //! Dormand-Prince tableau, error norm, PI controller, initial-step
 //! heuristic, landing on the fault-pulse edges, dense-output strobes and
 //! periodic shortcut, in the same order of operations, with one
-//! difference: `sin_cos` of the mesh angles is [`PolySinCos`], a
+//! difference: `sin_cos` of the mesh angles is [`PolyMath`], a
 //! polynomial that vectorises, accurate to ~1 ulp but not glibc's bits, so
 //! trajectories differ from the scalar path in their last bits and the
 //! marginal points of a sweep (at bifurcations, in the weakly
 //! quasi-periodic band) can change class as they do under any 1-ulp
-//! perturbation (docs/model.md, "Speed"). With [`StdSinCos`] the ensemble
+//! perturbation (docs/model.md, "Speed"). With [`StdMath`] the ensemble
 //! reproduces [`sweep_point`] bit for bit (a unit test checks it).
 //!
 //! Written here because no crate integrates an ensemble of ODEs with
@@ -25,8 +25,8 @@
 //! a step never crosses a pulse edge (it lands on it), so every stage sees
 //! the state the scalar right-hand side computes per stage.
 
-use super::bifurcation::{finish_point, sweep_point, BifurcationOptions, BifurcationPoint};
 use super::bifurcation::ReturnDetector;
+use super::bifurcation::{finish_point, sweep_point, BifurcationOptions, BifurcationPoint};
 use super::dynamics::{dead_zone, LaneCoefficients, PulseTrain};
 use super::integrator::dopri5::{
     A21, A31, A32, A41, A42, A43, A51, A52, A53, A54, A61, A62, A63, A64, A65, A71, A73, A74, A75,
@@ -42,22 +42,47 @@ use std::f64::consts::FRAC_2_PI;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// Points integrated in lockstep per thread: two AVX2 registers of f64 per
-/// state component (measured against 4 in docs/model.md, "Speed").
+/// state component. Measured (docs/model.md, "Speed", one-core sweep): 4
+/// lanes 1.22-1.29 s CPU, 8 lanes 0.86-0.99 s, 16 lanes 0.86-0.92 s with
+/// a longer idle tail (98.4 % of lane trials busy against 99.6 %).
 pub const LANES: usize = 8;
 
 type V = [f64; LANES];
 
-/// `sin_cos` of every element of an array.
-pub(crate) trait LaneSinCos {
+/// The transcendental functions of the ensemble: `sin_cos` of the mesh
+/// angles and the PI controller's powers.
+pub(crate) trait LaneMath {
     /// `(sin x, cos x)` per element.
     fn sin_cos<const M: usize>(x: &[f64; M]) -> ([f64; M], [f64; M]);
+    /// The controller's remembered error term at a start (`FACOLD_MIN`, in
+    /// the form `controller` keeps it).
+    fn initial_facold() -> f64;
+    /// `(err^EXPO1, facold^BETA, the next facold)` of an accepted step
+    /// (`Dopri5::step`), `facold` in the form this function keeps it.
+    fn controller(err: f64, facold: f64) -> (f64, f64, f64);
+    /// `err^EXPO1` of a rejected step.
+    fn reject_power(err: f64) -> f64;
 }
 
-/// The standard library's (glibc's) `sin_cos`, element by element: the
-/// scalar path's bits, for tests.
-pub(crate) struct StdSinCos;
+/// The standard library's (glibc's) `sin_cos`, element by element, and
+/// `powf` in the controller: the scalar path's bits, for tests.
+pub(crate) struct StdMath;
 
-impl LaneSinCos for StdSinCos {
+impl LaneMath for StdMath {
+    fn initial_facold() -> f64 {
+        FACOLD_MIN
+    }
+
+    #[inline]
+    fn controller(err: f64, facold: f64) -> (f64, f64, f64) {
+        (err.powf(EXPO1), facold.powf(BETA), err.max(FACOLD_MIN))
+    }
+
+    #[inline]
+    fn reject_power(err: f64) -> f64 {
+        err.powf(EXPO1)
+    }
+
     #[inline(always)]
     fn sin_cos<const M: usize>(x: &[f64; M]) -> ([f64; M], [f64; M]) {
         let mut s = [0.0; M];
@@ -79,7 +104,7 @@ impl LaneSinCos for StdSinCos {
 /// instruction set at compile time (SSE2 in a default build) or need
 /// nightly; this one gives the same bits with and without AVX2. Arguments
 /// beyond [`POLY_SIN_COS_MAX_ARG`] fall back to the standard library.
-pub(crate) struct PolySinCos;
+pub(crate) struct PolyMath;
 
 /// Largest |x| the reduction is exact for, rad: the first two parts of
 /// pi/2 have 33 significant bits, so q * part is exact for |q| < 2^20
@@ -107,11 +132,34 @@ const COS4: f64 = -2.755_731_435_139_066_330_35e-07;
 const COS5: f64 = 2.087_572_321_298_174_827_90e-09;
 const COS6: f64 = -1.135_964_755_778_819_482_65e-11;
 
-impl LaneSinCos for PolySinCos {
+/// The controller keeps ln(facold): one `ln` and two `exp` per accepted
+/// step instead of two `powf` (glibc's `pow` was 7 % of a sweep's time,
+/// docs/model.md "Speed"); the step sizes differ from `powf`'s in the
+/// last bits only.
+impl LaneMath for PolyMath {
+    fn initial_facold() -> f64 {
+        FACOLD_MIN.ln()
+    }
+
+    #[inline]
+    fn controller(err: f64, ln_facold: f64) -> (f64, f64, f64) {
+        let ln_err = err.ln();
+        (
+            (EXPO1 * ln_err).exp(),
+            (BETA * ln_facold).exp(),
+            ln_err.max(Self::initial_facold()),
+        )
+    }
+
+    #[inline]
+    fn reject_power(err: f64) -> f64 {
+        (EXPO1 * err.ln()).exp()
+    }
+
     #[inline(always)]
     fn sin_cos<const M: usize>(x: &[f64; M]) -> ([f64; M], [f64; M]) {
         if !x.iter().all(|v| v.abs() <= POLY_SIN_COS_MAX_ARG) {
-            return StdSinCos::sin_cos(x);
+            return StdMath::sin_cos(x);
         }
         let mut s = [0.0; M];
         let mut c = [0.0; M];
@@ -209,7 +257,7 @@ impl LaneParams {
 /// operations in the same order) for every lane; `on` is 1 where the
 /// fault pulse is on, else 0 (`k - drop * 0` is `k` exactly).
 #[inline(always)]
-fn rhs<S: LaneSinCos>(p: &LaneParams, t: &V, y: &[V; 4], on: &V) -> [V; 4] {
+fn rhs<S: LaneMath>(p: &LaneParams, t: &V, y: &[V; 4], on: &V) -> [V; 4] {
     let mut arg = [0.0; 2 * LANES];
     for l in 0..LANES {
         arg[l] = p.wm[0][l] * t[l];
@@ -226,8 +274,8 @@ fn rhs<S: LaneSinCos>(p: &LaneParams, t: &V, y: &[V; 4], on: &V) -> [V; 4] {
             let first = a * p.kc[s][l] + b * p.ks[s][l];
             k[s] = p.mean[s][l] * (1.0 + p.eps[s][l] * first) - p.drop[s][l] * on[l];
             e[s] = -p.error_accel[s][l] * (a * p.ec[s][l] + b * p.es[s][l]);
-            f[s] = k[s] * dead_zone(y[2 * s][l], p.backlash[s][l])
-                + p.damping[s][l] * y[2 * s + 1][l];
+            f[s] =
+                k[s] * dead_zone(y[2 * s][l], p.backlash[s][l]) + p.damping[s][l] * y[2 * s + 1][l];
         }
         let [i1, i2, i3] = [p.inv_mass[0][l], p.inv_mass[1][l], p.inv_mass[2][l]];
         out[0][l] = y[1][l];
@@ -278,7 +326,7 @@ fn combine<const J: usize>(y: &[V; 4], h: &V, k: &[[V; 4]; 7], a: [f64; J]) -> [
 
 /// One Dormand-Prince trial for all lanes (`Dopri5::trial`'s arithmetic).
 #[inline(always)]
-fn trial_impl<S: LaneSinCos>(p: &LaneParams, inp: &TrialIn, out: &mut TrialOut) {
+fn trial_impl<S: LaneMath>(p: &LaneParams, inp: &TrialIn, out: &mut TrialOut) {
     let (t, h) = (&inp.t, &inp.h);
     let tc = |c: f64| -> V { std::array::from_fn(|l| (t[l] + c * h[l]).min(inp.t_cap[l])) };
     let k = &mut out.k;
@@ -334,18 +382,18 @@ fn trial_impl<S: LaneSinCos>(p: &LaneParams, inp: &TrialIn, out: &mut TrialOut) 
 /// Rust never fuses, so the bits equal the portable build's).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn trial_avx2<S: LaneSinCos>(p: &LaneParams, inp: &TrialIn, out: &mut TrialOut) {
+fn trial_avx2<S: LaneMath>(p: &LaneParams, inp: &TrialIn, out: &mut TrialOut) {
     trial_impl::<S>(p, inp, out)
 }
 
-fn trial_portable<S: LaneSinCos>(p: &LaneParams, inp: &TrialIn, out: &mut TrialOut) {
+fn trial_portable<S: LaneMath>(p: &LaneParams, inp: &TrialIn, out: &mut TrialOut) {
     trial_impl::<S>(p, inp, out)
 }
 
 /// Which build of the trial runs, chosen once per ensemble.
 type TrialFn = fn(&LaneParams, &TrialIn, &mut TrialOut);
 
-fn pick_trial<S: LaneSinCos>() -> TrialFn {
+fn pick_trial<S: LaneMath>() -> TrialFn {
     #[cfg(target_arch = "x86_64")]
     {
         if std::arch::is_x86_feature_detected!("avx2") {
@@ -372,6 +420,7 @@ struct Lane<'a> {
     // Integrator (the fields of `Dopri5`).
     t: f64,
     h: f64,
+    /// The controller's remembered error, as `LaneMath::controller` keeps it.
     facold: f64,
     reject_last: bool,
     next_disc: Option<f64>,
@@ -446,7 +495,7 @@ fn all_finite(y: &[f64; 4]) -> bool {
 }
 
 impl<'a> Ensemble<'a> {
-    fn new<S: LaneSinCos>(options: &'a BifurcationOptions) -> Self {
+    fn new<S: LaneMath>(options: &'a BifurcationOptions) -> Self {
         let z = [[0.0; LANES]; 4];
         Self {
             options,
@@ -467,7 +516,13 @@ impl<'a> Ensemble<'a> {
     }
 
     /// Puts point `index` (a model the ensemble can run) into lane `l`.
-    fn load(&mut self, l: usize, index: usize, model: &'a GearModel, c: &LaneCoefficients) {
+    fn load<S: LaneMath>(
+        &mut self,
+        l: usize,
+        index: usize,
+        model: &'a GearModel,
+        c: &LaneCoefficients,
+    ) {
         let options = self.options;
         self.params.set(l, c);
         let strobe_s = options.strobe.period_s(model);
@@ -489,7 +544,7 @@ impl<'a> Ensemble<'a> {
             phase: Phase::Transient,
             t: 0.0,
             h: 0.0,
-            facold: FACOLD_MIN,
+            facold: S::initial_facold(),
             reject_last: false,
             next_disc: None,
             t_stop: t_record,
@@ -526,7 +581,7 @@ impl<'a> Ensemble<'a> {
     }
 
     /// Evaluates the right-hand side of lane `l` alone at (t, y).
-    fn rhs_one<S: LaneSinCos>(&self, l: usize, t: f64, y: &[f64; 4], on: bool) -> [f64; 4] {
+    fn rhs_one<S: LaneMath>(&self, l: usize, t: f64, y: &[f64; 4], on: bool) -> [f64; 4] {
         let mut tv = [0.0; LANES];
         let mut yv = self.y;
         let mut onv = self.on;
@@ -538,7 +593,7 @@ impl<'a> Ensemble<'a> {
 
     /// The derivative (and, at a phase start, the initial step) of lane
     /// `l`: `Dopri5::reset` / `after_landing`.
-    fn refresh<S: LaneSinCos>(&mut self, l: usize) -> Result<(), IntegratorError> {
+    fn refresh<S: LaneMath>(&mut self, l: usize) -> Result<(), IntegratorError> {
         let lane = self.lanes[l].as_ref().expect("active lane");
         let (t, pulse, tol, need_h0) = (lane.t, lane.pulse, lane.tol, lane.need_h0);
         let y = lane_of(&self.y, l);
@@ -627,7 +682,7 @@ impl<'a> Ensemble<'a> {
 
     /// After lane `l`'s time moved (or a phase began): strobes, the
     /// shortcut, the end of the transient or of the record.
-    fn events(&mut self, l: usize) -> Event {
+    fn events<S: LaneMath>(&mut self, l: usize) -> Event {
         loop {
             let lane = self.lanes[l].as_ref().expect("active lane");
             match lane.phase {
@@ -677,7 +732,7 @@ impl<'a> Ensemble<'a> {
                     lane.h_old = 0.0;
                     lane.t_stop = lane.t_last;
                     lane.tol = lane.record_tol;
-                    lane.facold = FACOLD_MIN;
+                    lane.facold = S::initial_facold();
                     lane.reject_last = false;
                     lane.attempts = 0;
                     lane.need_k1 = true;
@@ -709,7 +764,7 @@ impl<'a> Ensemble<'a> {
 
     /// Makes lane `l` ready for a trial (`Dopri5::step` up to the trial),
     /// landing without a step when already on the target.
-    fn prepare(&mut self, l: usize) -> Result<Event, IntegratorError> {
+    fn prepare<S: LaneMath>(&mut self, l: usize) -> Result<Event, IntegratorError> {
         let lane = self.lanes[l].as_mut().expect("active lane");
         lane.ready = false;
         if lane.attempts >= self.max_steps {
@@ -733,7 +788,7 @@ impl<'a> Ensemble<'a> {
                 lane.need_k1 = true;
                 lane.rhs_evaluations += 1;
             }
-            return Ok(self.events(l));
+            return Ok(self.events::<S>(l));
         }
         // `StepperOptions` defaults: min_step_rel 1e-13, min_step_abs
         // 1e-300, max_step unlimited.
@@ -761,7 +816,7 @@ impl<'a> Ensemble<'a> {
     }
 
     /// Accepts or rejects lane `l`'s trial (`Dopri5::step` after the trial).
-    fn conclude(&mut self, l: usize) -> Result<Event, IntegratorError> {
+    fn conclude<S: LaneMath>(&mut self, l: usize) -> Result<Event, IntegratorError> {
         let err = self.out.err[l];
         let y_new = lane_of(&self.out.y_new, l);
         let k7 = lane_of(&self.out.k[6], l);
@@ -772,11 +827,10 @@ impl<'a> Ensemble<'a> {
         let h = lane.h_try;
         let finite = err.is_finite() && all_finite(&y_new) && all_finite(&k7);
         if finite && err <= 1.0 {
-            let fac11 = err.powf(EXPO1);
-            let fac =
-                (fac11 / lane.facold.powf(BETA) / SAFETY).clamp(1.0 / FAC_MAX, 1.0 / FAC_MIN);
+            let (fac11, facold_beta, facold) = S::controller(err, lane.facold);
+            let fac = (fac11 / facold_beta / SAFETY).clamp(1.0 / FAC_MAX, 1.0 / FAC_MIN);
             let mut h_new = h / fac;
-            lane.facold = err.max(FACOLD_MIN);
+            lane.facold = facold;
             if lane.reject_last {
                 h_new = h_new.min(h);
             }
@@ -784,11 +838,7 @@ impl<'a> Ensemble<'a> {
             lane.accepted += 1;
             lane.t_old = lane.t;
             lane.h_old = h;
-            lane.t = if lane.lands {
-                lane.target
-            } else {
-                lane.t + h
-            };
+            lane.t = if lane.lands { lane.target } else { lane.t + h };
             lane.h = if lane.lands { h_new.max(lane.h) } else { h_new };
             if lane.lands && lane.on_edge {
                 lane.need_k1 = true;
@@ -799,12 +849,12 @@ impl<'a> Ensemble<'a> {
                 self.y[i][l] = y_new[i];
                 self.k1[i][l] = k7[i];
             }
-            return Ok(self.events(l));
+            return Ok(self.events::<S>(l));
         }
         lane.rejected += 1;
         lane.reject_last = true;
         let shrink = if finite {
-            (err.powf(EXPO1) / SAFETY).min(1.0 / FAC_MIN)
+            (S::reject_power(err) / SAFETY).min(1.0 / FAC_MIN)
         } else {
             1.0 / FAC_MIN
         };
@@ -845,7 +895,7 @@ impl<'a> Ensemble<'a> {
 
     /// Runs jobs taken from `next` until none is left, pushing each
     /// finished point with its index.
-    fn run<S: LaneSinCos>(
+    fn run<S: LaneMath>(
         &mut self,
         jobs: &'a [(GearModel, Option<LaneCoefficients>)],
         next: &AtomicUsize,
@@ -869,7 +919,7 @@ impl<'a> Ensemble<'a> {
                             break;
                         };
                         match coefficients {
-                            Some(c) => self.load(l, index, model, c),
+                            Some(c) => self.load::<S>(l, index, model, c),
                             None => {
                                 results.push((index, sweep_point(model, self.options)));
                                 progress();
@@ -881,7 +931,7 @@ impl<'a> Ensemble<'a> {
                     let step = if lane.need_k1 {
                         self.refresh::<S>(l).map(|()| Event::Running)
                     } else {
-                        self.prepare(l)
+                        self.prepare::<S>(l)
                     };
                     match step {
                         Ok(Event::Running) => {
@@ -933,7 +983,7 @@ impl<'a> Ensemble<'a> {
                 if !self.lanes[l].as_ref().is_some_and(|x| x.ready) {
                     continue;
                 }
-                match self.conclude(l) {
+                match self.conclude::<S>(l) {
                     Ok(Event::Running) => {}
                     Ok(Event::Done) => {
                         results.push(self.finish(l, None));
@@ -981,7 +1031,7 @@ fn lane_coefficients(model: &GearModel, options: &BifurcationOptions) -> Option<
 
 /// The points of `models`, in their order, by lockstep ensembles of
 /// [`LANES`] on every thread of rayon's pool; `progress()` after each.
-pub(crate) fn sweep_lockstep<S: LaneSinCos>(
+pub(crate) fn sweep_lockstep<S: LaneMath>(
     models: Vec<GearModel>,
     options: &BifurcationOptions,
     progress: &(dyn Fn() + Sync),
@@ -994,7 +1044,9 @@ pub(crate) fn sweep_lockstep<S: LaneSinCos>(
         })
         .collect();
     let next = AtomicUsize::new(0);
-    let threads = rayon::current_num_threads().min(jobs.len().div_ceil(LANES)).max(1);
+    let threads = rayon::current_num_threads()
+        .min(jobs.len().div_ceil(LANES))
+        .max(1);
     let mut results: Vec<(usize, BifurcationPoint)> = (0..threads)
         .into_par_iter()
         .flat_map_iter(|_| {
@@ -1030,8 +1082,8 @@ mod tests {
                     (i * 0.5).round() * std::f64::consts::FRAC_PI_2 + 1e-9 * (i % 7.0 - 3.0)
                 };
             }
-            let (s, c) = PolySinCos::sin_cos(&x);
-            let (s0, c0) = StdSinCos::sin_cos(&x);
+            let (s, c) = PolyMath::sin_cos(&x);
+            let (s0, c0) = StdMath::sin_cos(&x);
             for j in 0..8 {
                 worst = worst.max((s[j] - s0[j]).abs()).max((c[j] - c0[j]).abs());
             }
@@ -1039,10 +1091,13 @@ mod tests {
         assert!(worst <= 2.0 * f64::EPSILON, "max |error| {worst:e}");
         // Beyond the exact reduction: the standard library.
         let big = [POLY_SIN_COS_MAX_ARG * 3.0; 2];
-        assert_eq!(PolySinCos::sin_cos(&big), StdSinCos::sin_cos(&big));
+        assert_eq!(PolyMath::sin_cos(&big), StdMath::sin_cos(&big));
     }
 
-    fn options(omega1: &[f64], shortcut: bool) -> (ModelParams, BifurcationOptions, Vec<GearModel>) {
+    fn options(
+        omega1: &[f64],
+        shortcut: bool,
+    ) -> (ModelParams, BifurcationOptions, Vec<GearModel>) {
         let params = ModelParams::from_gearbox(&Gearbox::seed_bench()).unwrap();
         let options = BifurcationOptions {
             transient: Span::MeshPeriods(300.0),
@@ -1069,7 +1124,7 @@ mod tests {
         for shortcut in [true, false] {
             let (_, options, models) = options(&omega1, shortcut);
             let scalar: Vec<_> = models.iter().map(|m| sweep_point(m, &options)).collect();
-            let lanes = sweep_lockstep::<StdSinCos>(models, &options, &|| {});
+            let lanes = sweep_lockstep::<StdMath>(models, &options, &|| {});
             assert_eq!(lanes.len(), scalar.len());
             for (a, b) in lanes.iter().zip(&scalar) {
                 assert_eq!(a, b, "Omega1 {} faulty {}", b.omega1, b.faulty);
@@ -1108,6 +1163,9 @@ mod tests {
                 }
             }
         }
-        assert!(worst <= SHORTCUT_RETURN_TOLERANCE_B1, "strobes moved {worst:e} b1");
+        assert!(
+            worst <= SHORTCUT_RETURN_TOLERANCE_B1,
+            "strobes moved {worst:e} b1"
+        );
     }
 }
