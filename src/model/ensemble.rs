@@ -113,24 +113,30 @@ pub(crate) const POLY_SIN_COS_MAX_ARG: f64 = 1_048_576.0 * std::f64::consts::FRA
 /// 1.5 * 2^52: adding and subtracting it rounds to the nearest integer
 /// (|x| < 2^51), and the sum's low mantissa bits are that integer.
 const ROUND_MAGIC: f64 = 6_755_399_441_055_744.0;
-// pi/2 in three parts (musl __rem_pio2.c pio2_1, pio2_2, pio2_2t).
-const PIO2_1: f64 = 1.570_796_326_734_125_614_17e+00;
-const PIO2_2: f64 = 6.077_100_506_303_965_976_60e-11;
-const PIO2_2T: f64 = 2.022_266_248_795_950_631_54e-21;
-// musl __sin.c.
-const S1: f64 = -1.666_666_666_666_663_243_48e-01;
-const S2: f64 = 8.333_333_333_322_489_461_24e-03;
-const S3: f64 = -1.984_126_982_985_794_931_34e-04;
-const S4: f64 = 2.755_731_370_707_006_767_89e-06;
-const S5: f64 = -2.505_076_025_340_686_341_95e-08;
-const S6: f64 = 1.589_690_995_211_550_102_21e-10;
-// musl __cos.c.
-const COS1: f64 = 4.166_666_666_666_660_190_37e-02;
-const COS2: f64 = -1.388_888_888_887_410_957_49e-03;
-const COS3: f64 = 2.480_158_728_947_672_941_78e-05;
-const COS4: f64 = -2.755_731_435_139_066_330_35e-07;
-const COS5: f64 = 2.087_572_321_298_174_827_90e-09;
-const COS6: f64 = -1.135_964_755_778_819_482_65e-11;
+/// musl's coefficients as its sources print them (21 significant digits,
+/// which round to the intended doubles).
+#[allow(clippy::excessive_precision)]
+mod musl {
+    // pi/2 in three parts (musl __rem_pio2.c pio2_1, pio2_2, pio2_2t).
+    pub const PIO2_1: f64 = 1.570_796_326_734_125_614_17e+00;
+    pub const PIO2_2: f64 = 6.077_100_506_303_965_976_60e-11;
+    pub const PIO2_2T: f64 = 2.022_266_248_795_950_631_54e-21;
+    // musl __sin.c.
+    pub const S1: f64 = -1.666_666_666_666_663_243_48e-01;
+    pub const S2: f64 = 8.333_333_333_322_489_461_24e-03;
+    pub const S3: f64 = -1.984_126_982_985_794_931_34e-04;
+    pub const S4: f64 = 2.755_731_370_707_006_767_89e-06;
+    pub const S5: f64 = -2.505_076_025_340_686_341_95e-08;
+    pub const S6: f64 = 1.589_690_995_211_550_102_21e-10;
+    // musl __cos.c.
+    pub const COS1: f64 = 4.166_666_666_666_660_190_37e-02;
+    pub const COS2: f64 = -1.388_888_888_887_410_957_49e-03;
+    pub const COS3: f64 = 2.480_158_728_947_672_941_78e-05;
+    pub const COS4: f64 = -2.755_731_435_139_066_330_35e-07;
+    pub const COS5: f64 = 2.087_572_321_298_174_827_90e-09;
+    pub const COS6: f64 = -1.135_964_755_778_819_482_65e-11;
+}
+use musl::*;
 
 /// The controller keeps ln(facold): one `ln` and two `exp` per accepted
 /// step instead of two `powf` (glibc's `pow` was 7 % of a sweep's time,
