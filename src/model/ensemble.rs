@@ -1174,4 +1174,63 @@ mod tests {
             "strobes moved {worst:e} b1"
         );
     }
+
+    /// The AVX2 build of the trial and the portable one give the same
+    /// bits (no FMA contraction, no reassociation), so a sweep does not
+    /// depend on the CPU it runs on.
+    #[test]
+    fn avx2_and_portable_trials_agree_bit_for_bit() {
+        let (_, _, models) = options(&[0.31, 0.64, 1.0, 1.4], true);
+        assert_eq!(models.len(), LANES);
+        let z = [[0.0; LANES]; 4];
+        let mut params = LaneParams::zero();
+        let mut inp = TrialIn {
+            t: [0.0; LANES],
+            h: [0.0; LANES],
+            t_cap: [f64::INFINITY; LANES],
+            on: [0.0; LANES],
+            y: z,
+            k1: z,
+            atol: z,
+            rtol: [0.0; LANES],
+        };
+        for (l, m) in models.iter().enumerate() {
+            params.set(l, &m.lane_coefficients().unwrap());
+            let t1 = m.mesh_period_s(0);
+            let mut y = m.static_equilibrium();
+            y[1] = 1e-3 * (l as f64 - 3.5);
+            y[3] = -2e-3 * (l as f64 - 3.5);
+            inp.t[l] = 123.37 * (l + 1) as f64 * t1;
+            inp.h[l] = 0.05 * t1;
+            inp.on[l] = (l % 2) as f64;
+            let tol = m.tolerances(1e-4, DEFAULT_ATOL_B1);
+            for i in 0..4 {
+                inp.y[i][l] = y[i];
+                inp.atol[i][l] = tol.atol[i];
+            }
+            inp.rtol[l] = tol.rtol;
+        }
+        inp.k1 = rhs::<PolyMath>(&params, &inp.t, &inp.y, &inp.on);
+        let zero = || TrialOut {
+            y_new: z,
+            k: [z; 7],
+            err: [0.0; LANES],
+        };
+        let (mut a, mut b) = (zero(), zero());
+        trial_portable::<PolyMath>(&params, &inp, &mut a);
+        (pick_trial::<PolyMath>())(&params, &inp, &mut b);
+        let bits = |o: &TrialOut| {
+            let mut v: Vec<u64> = o.err.iter().map(|x| x.to_bits()).collect();
+            for c in o.k.iter().chain(std::iter::once(&o.y_new)) {
+                v.extend(c.iter().flatten().map(|x| x.to_bits()));
+            }
+            v
+        };
+        assert!(
+            a.err.iter().all(|e| e.is_finite() && *e > 0.0),
+            "{:?}",
+            a.err
+        );
+        assert_eq!(bits(&a), bits(&b));
+    }
 }
