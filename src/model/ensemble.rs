@@ -57,9 +57,9 @@ pub(crate) trait LaneMath {
     /// The controller's remembered error term at a start (`FACOLD_MIN`, in
     /// the form `controller` keeps it).
     fn initial_facold() -> f64;
-    /// `(err^EXPO1, facold^BETA, the next facold)` of an accepted step
+    /// `(err^EXPO1 / facold^BETA, the next facold)` of an accepted step
     /// (`Dopri5::step`), `facold` in the form this function keeps it.
-    fn controller(err: f64, facold: f64) -> (f64, f64, f64);
+    fn controller(err: f64, facold: f64) -> (f64, f64);
     /// `err^EXPO1` of a rejected step.
     fn reject_power(err: f64) -> f64;
 }
@@ -74,8 +74,8 @@ impl LaneMath for StdMath {
     }
 
     #[inline]
-    fn controller(err: f64, facold: f64) -> (f64, f64, f64) {
-        (err.powf(EXPO1), facold.powf(BETA), err.max(FACOLD_MIN))
+    fn controller(err: f64, facold: f64) -> (f64, f64) {
+        (err.powf(EXPO1) / facold.powf(BETA), err.max(FACOLD_MIN))
     }
 
     #[inline]
@@ -138,8 +138,9 @@ mod musl {
 }
 use musl::*;
 
-/// The controller keeps ln(facold): one `ln` and two `exp` per accepted
-/// step instead of two `powf` (glibc's `pow` was 7 % of a sweep's time,
+/// The controller keeps ln(facold): one `ln` and one `exp` per accepted
+/// step, err^EXPO1 / facold^BETA = exp(EXPO1 ln err - BETA ln facold),
+/// instead of two `powf` (glibc's `pow` was ~8 % of the ensemble's time,
 /// docs/model.md "Speed"); the step sizes differ from `powf`'s in the
 /// last bits only.
 impl LaneMath for PolyMath {
@@ -148,12 +149,17 @@ impl LaneMath for PolyMath {
     }
 
     #[inline]
-    fn controller(err: f64, ln_facold: f64) -> (f64, f64, f64) {
+    fn controller(err: f64, ln_facold: f64) -> (f64, f64) {
         let ln_err = err.ln();
         (
-            (EXPO1 * ln_err).exp(),
-            (BETA * ln_facold).exp(),
-            ln_err.max(Self::initial_facold()),
+            (EXPO1 * ln_err - BETA * ln_facold).exp(),
+            // ln max(err, FACOLD_MIN), the logarithm of the bound only
+            // when it applies.
+            if err > FACOLD_MIN {
+                ln_err
+            } else {
+                Self::initial_facold()
+            },
         )
     }
 
@@ -833,8 +839,8 @@ impl<'a> Ensemble<'a> {
         let h = lane.h_try;
         let finite = err.is_finite() && all_finite(&y_new) && all_finite(&k7);
         if finite && err <= 1.0 {
-            let (fac11, facold_beta, facold) = S::controller(err, lane.facold);
-            let fac = (fac11 / facold_beta / SAFETY).clamp(1.0 / FAC_MAX, 1.0 / FAC_MIN);
+            let (ratio, facold) = S::controller(err, lane.facold);
+            let fac = (ratio / SAFETY).clamp(1.0 / FAC_MAX, 1.0 / FAC_MIN);
             let mut h_new = h / fac;
             lane.facold = facold;
             if lane.reject_last {
