@@ -59,6 +59,60 @@ fn bifurcate_is_byte_identical_with_one_and_two_threads() {
     assert!(regimes.lines().nth(2).unwrap().contains(",faulty,"));
 }
 
+/// `--no-lockstep --no-periodic-shortcut` writes the reference sweep: one
+/// point at a time, whole integrations, the strobes of
+/// `bifurcation_sweep` with those options, bit for bit.
+#[test]
+fn bifurcate_reference_flags_give_the_scalar_full_sweep() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("ref.csv");
+    output_ok(
+        gearfault()
+            .args([
+                "bifurcate",
+                "--from",
+                "0.31",
+                "--to",
+                "0.64",
+                "--points",
+                "2",
+            ])
+            .args(["--fault-degree", "0.4", "--transient-periods", "300"])
+            .args([
+                "--record-periods",
+                "200",
+                "--no-lockstep",
+                "--no-periodic-shortcut",
+            ])
+            .arg("-o")
+            .arg(&out),
+    );
+    let params = ModelParams::from_gearbox(&Gearbox::seed_bench()).unwrap();
+    let options = BifurcationOptions {
+        from: 0.31,
+        to: 0.64,
+        points: 2,
+        transient: Span::MeshPeriods(300.0),
+        record: Span::MeshPeriods(200.0),
+        fault: Some(ToothFault::new(3, 0.4)),
+        periodic_shortcut: false,
+        lockstep: false,
+        ..BifurcationOptions::default()
+    };
+    let expected: Vec<f64> = bifurcation_sweep(&params, &options, || {})
+        .unwrap()
+        .iter()
+        .flat_map(|p| p.x1_over_b1.clone())
+        .collect();
+    let written: Vec<f64> = std::fs::read_to_string(&out)
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(4).unwrap().parse().unwrap())
+        .collect();
+    assert_eq!(written, expected);
+}
+
 #[test]
 fn sweep_is_independent_of_the_pool_size() {
     let params = ModelParams::from_gearbox(&Gearbox::seed_bench()).unwrap();

@@ -63,6 +63,16 @@ pub struct Args {
     /// Relative integration tolerance of the transient.
     #[arg(long, value_name = "RTOL", default_value_t = crate::model::bifurcation::DEFAULT_BIFURCATION_TRANSIENT_RTOL)]
     pub transient_rtol: f64,
+    /// Integrate every point's whole transient and record instead of
+    /// ending them once the strobes repeat (the sweep's periodic shortcut).
+    #[arg(long)]
+    pub no_periodic_shortcut: bool,
+    /// One point at a time with the model's own right-hand side (the
+    /// arithmetic of `orbit`) instead of lockstep ensembles of points in
+    /// SIMD lanes; with --no-periodic-shortcut, the reference sweep of
+    /// docs/model.md, "Speed".
+    #[arg(long)]
+    pub no_lockstep: bool,
     /// Strobe points CSV.
     #[arg(short = 'o', long = "output", value_name = "OUT.csv")]
     pub output: PathBuf,
@@ -103,6 +113,8 @@ pub fn run(args: Args) -> Result<ExitStatus, Error> {
         fault: (args.model.fault_degree > 0.0).then(|| args.model.fault(&params)),
         rtol: args.rtol,
         transient_rtol: args.transient_rtol,
+        periodic_shortcut: !args.no_periodic_shortcut,
+        lockstep: !args.no_lockstep,
         ..BifurcationOptions::default()
     };
     let runs = args.points * if options.fault.is_some() { 2 } else { 1 };
