@@ -1210,10 +1210,8 @@ mod tests {
             inp.h[l] = 0.05 * t1;
             inp.on[l] = (l % 2) as f64;
             let tol = m.tolerances(1e-4, DEFAULT_ATOL_B1);
-            for i in 0..4 {
-                inp.y[i][l] = y[i];
-                inp.atol[i][l] = tol.atol[i];
-            }
+            set_lane(&mut inp.y, l, &y);
+            set_lane(&mut inp.atol, l, &tol.atol);
             inp.rtol[l] = tol.rtol;
         }
         inp.k1 = rhs::<PolyMath>(&params, &inp.t, &inp.y, &inp.on);
