@@ -47,7 +47,9 @@
 //! project with an unrelated phase and lose half their power on average.
 //! The stage whose item has the smallest p-value names the gear.
 
-use super::tsa::{item_from_p, order_spectra, OrderOptions, OrderSpectra, MIN_REVOLUTIONS};
+use super::tsa::{
+    item_from_p, order_spectra_from, OrderOptions, OrderSpectra, Upsampled, MIN_REVOLUTIONS,
+};
 use super::{Backing, Evidence, EvidenceInput, EvidenceKind};
 use rustfft::num_complex::Complex;
 use rustfft::FftPlanner;
@@ -81,8 +83,11 @@ pub struct DemodOptions {
 pub fn demod_evidence(input: &EvidenceInput, opts: &DemodOptions) -> Vec<Evidence> {
     let mut out = Vec::new();
     let mut planner = FftPlanner::<f64>::new();
+    let Some(up) = Upsampled::new(input) else {
+        return out;
+    };
     for s in &input.kinematics.shafts {
-        let Some(spec) = order_spectra(input, &s.shaft, &opts.orders) else {
+        let Some(spec) = order_spectra_from(input, &up, &s.shaft, &opts.orders) else {
             continue;
         };
         out.extend(demod_items(input, &spec, opts, &mut planner));
@@ -326,8 +331,11 @@ pub fn tsa_and_demod_evidence(
 ) -> (Vec<Evidence>, Vec<Evidence>) {
     let mut planner = FftPlanner::<f64>::new();
     let (mut t, mut d) = (Vec::new(), Vec::new());
+    let Some(up) = Upsampled::new(input) else {
+        return (t, d);
+    };
     for s in &input.kinematics.shafts {
-        let Some(spec) = order_spectra(input, &s.shaft, &tsa.orders) else {
+        let Some(spec) = order_spectra_from(input, &up, &s.shaft, &tsa.orders) else {
             continue;
         };
         t.extend(super::tsa::tsa_item(input, &spec, &mut planner));

@@ -24,6 +24,28 @@
 //!   synchronous component, which sums to zero over the revolutions.
 //!
 //! So the `R` offsets give one observed and `R - 1` surrogate spectra.
+//!
+//! # Resampling
+//! The resampling must not itself make synchronous content. Cubic
+//! convolution read at positions `1 + i S / M` of the record is a
+//! periodically time-varying filter: its error on a line of order `c`
+//! (Keys' kernel response at the image frequency) repeats with the
+//! fractional part of the position, i.e. it is a line at order
+//! `c + m (M - S)`, `m = +-1, +-2, ...`. When `S` is within about `1 / R`
+//! of a whole number, these images sit at whole orders: every revolution
+//! is sampled at the same fractional positions, the interpolation error is
+//! periodic with the shaft, and it is averaged into the synchronous
+//! bins (`j = 0`) and absent from the surrogates. Read on the record's own
+//! grid, a mesh harmonic at 200 Hz (0.4 cycles per sample) has its image
+//! at -8 dB: on healthy recordings of the independent generator this gave
+//! the demodulation's p = 1.6e-7 with pink noise (orders `hZ + 2` of the
+//! input shaft, `S` = 836.999, `M - S` = 27.001; pink noise lowers the
+//! floor at 150-250 Hz, where the images are strongest) and p down to 1e-14
+//! with mains (the mains lines' images). So every channel is first
+//! interpolated band-limited onto a grid [`UPSAMPLE_FACTOR`] times finer
+//! (FFT zero-padding, exact for the record's periodic extension; its end
+//! points joined by removing a line), where the cubic kernel's images are
+//! at most -67 dB.
 //! Orders near strong lines that are not synchronous with the shaft (other
 //! shafts' sidebands, mains, discounted tones) are left out of every offset
 //! alike ([`OrderSpectra::free`]), as are orders below
@@ -56,6 +78,7 @@
 //! ([`Null::Gamma`] of shape 1): [`Null`] has no Student-t yet; the FM4 value and
 //! the fit are in the backing.
 
+use super::discount::{MAINS_HZ, MAINS_TOLERANCE_REL};
 use super::{Backing, Evidence, EvidenceInput, EvidenceKind, Null};
 use crate::indicators::DEFAULT_SHAFT_HARMONICS;
 use realfft::RealFftPlanner;
@@ -67,6 +90,20 @@ use statrs::distribution::{ContinuousCDF, Normal, StudentsT};
 /// surrogate offsets are `R - 1`, and the demodulation's Hotelling statistic
 /// over three axes needs at least three of them.
 pub const MIN_REVOLUTIONS: usize = 4;
+
+/// Factor by which every channel is first interpolated band-limited (FFT
+/// zero-padding) before the cubic convolution that resamples it to each
+/// shaft's angle (module docs, "Resampling"). Keys' cubic kernel images a
+/// line at `nu` cycles per sample of the grid it reads to `1 - nu` with
+/// relative amplitude `|H(1 - nu) / H(nu)|`: -8 dB at `nu = 0.4` (200 Hz at
+/// 512 Hz, read directly), -67 dB at `nu = 0.45 / 8` (the anti-alias edge
+/// on the 8 times finer grid), -83 dB at `0.45 / 16`. When the shaft's
+/// period is within a bin of a whole number of grid points, the image is
+/// synchronous and lands in the average, not in the surrogates; at 8 it
+/// stays under the noise of any line less than 67 dB over the per-bin
+/// noise, where 16 would double the cost (one inverse FFT of `8 N` points
+/// per axis, shared by every shaft).
+pub const UPSAMPLE_FACTOR: usize = 8;
 
 /// Fraction of the resampled record tapered (half at each end) by the Tukey
 /// window before the order transform. The taper makes the leakage of a
@@ -187,9 +224,9 @@ fn smooth_at_least(n: usize) -> usize {
 
 /// Value at fractional position `t` (`1 <= t <= n - 3`) by cubic
 /// convolution (Keys 1981, `a = -1/2`: the Catmull-Rom kernel, exact for
-/// quadratics). Hand-written: four taps, and the observed and surrogate
-/// spectra go through the same interpolation, so the nulls do not depend
-/// on its accuracy.
+/// quadratics). Hand-written: four taps. Read on the grid
+/// [`UPSAMPLE_FACTOR`] times finer than the record's: the nulls *do*
+/// depend on its accuracy (module docs, "Resampling").
 #[inline(always)]
 fn cubic_at(x: &[f64], t: f64) -> f64 {
     let i = t as usize;
@@ -238,18 +275,107 @@ pub fn order_spectra(
     shaft: &str,
     opts: &OrderOptions,
 ) -> Option<OrderSpectra> {
+    order_spectra_from(input, &Upsampled::new(input)?, shaft, opts)
+}
+
+/// The recording's channels interpolated band-limited onto a grid
+/// [`UPSAMPLE_FACTOR`] times finer (shared by every shaft's order spectra;
+/// module docs, "Resampling").
+#[derive(Debug, Clone)]
+pub struct Upsampled {
+    /// Samples of the original record used (the shortest channel's).
+    pub samples: usize,
+    /// Per axis, `UPSAMPLE_FACTOR * samples` points: point `i` is the
+    /// band-limited value at original position `i / UPSAMPLE_FACTOR`.
+    pub channels: Vec<Vec<f64>>,
+}
+
+impl Upsampled {
+    /// Upsamples every channel of `input`; `None` when a channel is not
+    /// finite or the record is shorter than 8 samples.
+    pub fn new(input: &EvidenceInput) -> Option<Self> {
+        let n = input.channels.iter().map(|c| c.len()).min()?;
+        if n < 8
+            || input
+                .channels
+                .iter()
+                .any(|c| c.iter().any(|v| !v.is_finite()))
+        {
+            return None;
+        }
+        let mut planner = RealFftPlanner::<f64>::new();
+        let fwd = planner.plan_fft_forward(n);
+        let inv = planner.plan_fft_inverse(n * UPSAMPLE_FACTOR);
+        let channels = input
+            .channels
+            .iter()
+            .map(|c| upsample(&c[..n], &*fwd, &*inv))
+            .collect();
+        Some(Self {
+            samples: n,
+            channels,
+        })
+    }
+}
+
+/// Band-limited interpolation of `x` onto a grid [`UPSAMPLE_FACTOR`] times
+/// finer: the line through the first and last samples is removed (so that
+/// the periodic extension the FFT assumes has no step at the wrap, whose
+/// ringing would spread over the band), the spectrum zero-padded, inverted
+/// and the line added back (exact on any grid).
+fn upsample(
+    x: &[f64],
+    fwd: &dyn realfft::RealToComplex<f64>,
+    inv: &dyn realfft::ComplexToReal<f64>,
+) -> Vec<f64> {
+    let n = x.len();
+    let k = UPSAMPLE_FACTOR;
+    let (a, b) = (x[0], x[n - 1]);
+    let slope = (b - a) / (n - 1) as f64;
+    let mut d: Vec<f64> = x
+        .iter()
+        .enumerate()
+        .map(|(i, v)| v - a - slope * i as f64)
+        .collect();
+    let mut spec = fwd.make_output_vec();
+    fwd.process(&mut d, &mut spec)
+        .expect("buffer lengths come from the plan");
+    let mut padded = inv.make_input_vec();
+    let scale = 1.0 / n as f64;
+    for (p, c) in padded.iter_mut().zip(&spec) {
+        *p = c * scale;
+    }
+    if n.is_multiple_of(2) {
+        // The Nyquist bin is the cosine at fs/2, split between +-fs/2 once
+        // the grid is finer.
+        padded[n / 2] *= 0.5;
+    }
+    padded[0].im = 0.0;
+    let mut y = inv.make_output_vec();
+    inv.process(&mut padded, &mut y)
+        .expect("buffer lengths come from the plan");
+    let step = slope / k as f64;
+    for (i, v) in y.iter_mut().enumerate() {
+        *v += a + step * i as f64;
+    }
+    y
+}
+
+/// [`order_spectra`] from channels already upsampled ([`Upsampled::new`]
+/// of the same `input`).
+pub fn order_spectra_from(
+    input: &EvidenceInput,
+    up: &Upsampled,
+    shaft: &str,
+    opts: &OrderOptions,
+) -> Option<OrderSpectra> {
     let fs = input.sample_rate_hz;
     let fr = input.kinematics.shaft_freq_hz(shaft)?;
     if !(fs.is_finite() && fs > 0.0 && fr.is_finite() && fr > 0.0 && fr < 0.5 * fs) {
         return None;
     }
-    let n = input.channels.iter().map(|c| c.len()).min()?;
-    if input.channels.is_empty()
-        || input
-            .channels
-            .iter()
-            .any(|c| c.iter().any(|v| !v.is_finite()))
-    {
+    let n = up.samples;
+    if up.channels.is_empty() {
         return None;
     }
     let s = fs / fr;
@@ -326,10 +452,10 @@ pub fn order_spectra(
     let mut resampled = vec![0.0; len];
     let mut avg = vec![0.0; m];
     let mut avg_spec = fwd_m.make_output_vec();
-    for ch in input.channels {
-        let x = &ch[..n];
+    let kf = UPSAMPLE_FACTOR as f64;
+    for x in &up.channels {
         for (i, v) in resampled.iter_mut().enumerate() {
-            *v = cubic_at(x, 1.0 + i as f64 * step);
+            *v = cubic_at(x, kf * (1.0 + i as f64 * step));
         }
         avg.iter_mut().for_each(|v| *v = 0.0);
         for rev in resampled.chunks_exact(m) {
@@ -365,8 +491,32 @@ pub fn order_spectra(
         bins.push(out);
     }
 
-    // Leave out the orders near strong off-bin lines.
+    // Mains harmonics wherever they are: the discounting leaves a mains
+    // line within a few bins of a shaft harmonic to the evidence, and one
+    // within a bin of a whole order of this shaft is synchronous for the
+    // record (module docs). Each harmonic's peak within the grid's
+    // tolerance joins the off-bin lines and is left out when present.
     let rf = r as f64;
+    let nyquist_hz = 0.5 * fs;
+    let bin_count = bins.first().map_or(0, Vec::len);
+    for base in MAINS_HZ {
+        let mut k = 1.0;
+        while k * base * (1.0 - MAINS_TOLERANCE_REL) < nyquist_hz && bin_count > 0 {
+            let bin_of = |f_hz: f64| f_hz / fr * rf;
+            let lo = bin_of(k * base * (1.0 - MAINS_TOLERANCE_REL))
+                .floor()
+                .max(0.0) as usize;
+            let hi =
+                (bin_of(k * base * (1.0 + MAINS_TOLERANCE_REL)).ceil() as usize).min(bin_count - 1);
+            let power = |b: usize| bins.iter().map(|axis| axis[b].norm_sqr()).sum::<f64>();
+            if let Some(b) = (lo..=hi).max_by(|&a, &b| power(a).total_cmp(&power(b))) {
+                off_bin.push(b as f64 / rf);
+            }
+            k += 1.0;
+        }
+    }
+
+    // Leave out the orders near strong off-bin lines.
     for &x in &off_bin {
         let b = (x * rf).round() as isize;
         let present = bins.iter().any(|axis| {
@@ -501,8 +651,11 @@ pub(crate) fn single_gear(input: &EvidenceInput, shaft: &str) -> (Option<usize>,
 pub fn tsa_evidence(input: &EvidenceInput, opts: &TsaEvidenceOptions) -> Vec<Evidence> {
     let mut out = Vec::new();
     let mut planner = FftPlanner::<f64>::new();
+    let Some(up) = Upsampled::new(input) else {
+        return out;
+    };
     for s in &input.kinematics.shafts {
-        let Some(spec) = order_spectra(input, &s.shaft, &opts.orders) else {
+        let Some(spec) = order_spectra_from(input, &up, &s.shaft, &opts.orders) else {
             continue;
         };
         if let Some(e) = tsa_item(input, &spec, &mut planner) {
