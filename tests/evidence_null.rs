@@ -128,6 +128,88 @@ fn collect(n: u64, scene_filter: &[String]) -> Vec<(Key, Vec<f64>)> {
     out
 }
 
+/// Recordings per scene of the fast null test.
+const FAST_PER_SCENE: u64 = 12;
+/// Level of each check of the fast null test: a null that holds fails it
+/// with at most this probability (per check).
+const NULL_TEST_LEVEL: f64 = 1e-3;
+/// Seeds of the fast null test (apart from the table's).
+const FAST_NULL_SEED: u64 = NULL_SEED + 100 * SEED_STRIDE;
+
+/// Fewest of `n` items below `alpha` that a valid null gives with
+/// probability below [`NULL_TEST_LEVEL`] (binomial; the items of one
+/// recording are dependent, which widens the spread a little, hence the
+/// strict level).
+fn too_many(n: usize, alpha: f64) -> usize {
+    use statrs::distribution::{Binomial, DiscreteCDF};
+    let b = Binomial::new(alpha, n as u64).expect("binomial");
+    (1..=n as u64)
+        .find(|&k| b.sf(k - 1) < NULL_TEST_LEVEL)
+        .map_or(n + 1, |k| k as usize)
+}
+
+/// Healthy recordings of every scene (each confounder alone and all of
+/// them): per kind, no p-value below `NULL_TEST_LEVEL / items`
+/// (Bonferroni over every item of the test), and no more p-values below
+/// 0.01 than a valid null gives with probability `NULL_TEST_LEVEL`.
+/// Before the band-limited resampling, the mains exclusion and the
+/// second-order exclusion the demodulation gave p = 1e-14 with mains,
+/// 1e-9 with a bearing tone and 1.6e-7 with pink noise on recordings of
+/// this generator.
+#[test]
+fn demodulation_and_tsa_nulls_hold_with_every_confounder() {
+    let gb = gearbox();
+    let jobs: Vec<(usize, u64)> = (0..scenes().len())
+        .flat_map(|si| {
+            let base = FAST_NULL_SEED + si as u64 * SEED_STRIDE;
+            (base..base + FAST_PER_SCENE).map(move |s| (si, s))
+        })
+        .collect();
+    let all: Vec<(usize, u64, Vec<Evidence>)> = jobs
+        .into_par_iter()
+        .map(|(si, seed)| {
+            let (_, c, speed) = scenes()[si];
+            (si, seed, items(&gb, c, speed, seed))
+        })
+        .collect();
+    for kind in [EvidenceKind::Demodulation, EvidenceKind::TsaDifference] {
+        let p: Vec<(f64, String)> = all
+            .iter()
+            .flat_map(|(si, seed, v)| {
+                v.iter().filter(|e| e.kind == kind).map(move |e| {
+                    (
+                        e.p_value,
+                        format!(
+                            "{} seed {seed} {} stage {:?}",
+                            scenes()[*si].0,
+                            e.shaft,
+                            e.stage_index
+                        ),
+                    )
+                })
+            })
+            .collect();
+        let n = p.len();
+        assert!(n >= 2 * all.len(), "{kind:?}: only {n} items");
+        let (min, at) = p
+            .iter()
+            .min_by(|a, b| a.0.total_cmp(&b.0))
+            .cloned()
+            .expect("items");
+        assert!(
+            min * n as f64 >= NULL_TEST_LEVEL,
+            "{kind:?}: p = {min:.2e} ({at}) of {n} healthy items"
+        );
+        let below = p.iter().filter(|x| x.0 < 0.01).count();
+        let limit = too_many(n, 0.01);
+        eprintln!("{kind:?}: {n} items, {below} below 0.01 (fails at {limit}), smallest {min:.2e}");
+        assert!(
+            below < limit,
+            "{kind:?}: {below} of {n} healthy items below 0.01 (a valid null: fewer than {limit})"
+        );
+    }
+}
+
 #[test]
 #[ignore = "diagnostic: the null table (GF_NULL_N recordings per scene, GF_NULL_SCENES to filter)"]
 fn null_table() {

@@ -2,9 +2,9 @@
 //! (McFadden 1986, 1987), with an exact null from incommensurate averages.
 //!
 //! For shaft `s` and a stage whose gear on `s` has `Z` teeth, the band of
-//! mesh harmonic `h` is the shaft orders `k` with `2 <= |k - hZ| < Z/2`
-//! (half the mesh spacing; the carrier and its first-order sidebands, a
-//! healthy gear's eccentricity, are left out), nearer `hZ` than any
+//! mesh harmonic `h` is the shaft orders `k` with `3 <= |k - hZ| < Z/2`
+//! (half the mesh spacing; the carrier and its first- and second-order
+//! sidebands, a healthy gear's eccentricity, are left out), nearer `hZ` than any
 //! harmonic of the other gears on `s` (their bands would overlap), and free
 //! of known lines ([`super::tsa::OrderSpectra::free`]). Shifted to baseband
 //! it is the complex modulation `delta(theta) = sum_k X[kR] e^{2 pi i (k - hZ) theta}`
@@ -55,8 +55,9 @@ use rustfft::num_complex::Complex;
 use rustfft::FftPlanner;
 use statrs::distribution::{ContinuousCDF, FisherSnedecor};
 
-/// Smallest sideband order in a band: first orders are eccentricity.
-pub const MIN_SIDEBAND_ORDER: usize = 2;
+/// Smallest sideband order in a band: first and second orders are
+/// eccentricity's ([`super::tsa::ECCENTRICITY_SIDEBAND_ORDERS`]).
+pub const MIN_SIDEBAND_ORDER: usize = super::tsa::ECCENTRICITY_SIDEBAND_ORDERS + 1;
 
 /// Fewest free sideband orders for a band to be read.
 pub const MIN_BAND_ORDERS: usize = 4;

@@ -133,6 +133,17 @@ pub const WHOLE_ORDER_TOLERANCE_BINS: f64 = 0.05;
 /// interpolation images and the anti-alias roll-off live there).
 pub const NYQUIST_GUARD_ORDERS: f64 = 2.0;
 
+/// Sideband orders around the shaft's own mesh harmonics that are never
+/// read (the first is subtracted with the regular part, the others left
+/// out): eccentricity of index `beta` (rad of the mesh fundamental) phase
+/// modulates harmonic `h` by `h beta`, whose second-order sidebands are
+/// `(h beta)^2 / 8` of the carrier, -30 dB at the tenth harmonic for
+/// 0.05 rad; healthy, synchronous and read as a modulation otherwise (on
+/// the independent generator's healthy recordings with every confounder,
+/// demodulation p = 1.2e-4 from orders `c - 2` of strong carriers). The
+/// comb starts at order 3 for the same reason (docs/decision-rule.md).
+pub const ECCENTRICITY_SIDEBAND_ORDERS: usize = 2;
+
 /// Largest `-ln p` stored (p = 1e-304, above the smallest normal f64).
 pub(crate) const MAX_NEG_LN_P: f64 = 700.0;
 
@@ -440,6 +451,18 @@ pub fn order_spectra_from(
     let mut free: Vec<bool> = (0..=max_order)
         .map(|k| k >= low_order && k <= high_order && !regular[k])
         .collect();
+    // Second orders of the shaft's own mesh harmonics: eccentricity's.
+    for &z in &gear_teeth {
+        let z = z as usize;
+        let mut c = z;
+        while c + ECCENTRICITY_SIDEBAND_ORDERS <= max_order {
+            for d in 2..=ECCENTRICITY_SIDEBAND_ORDERS {
+                free[c - d] = false;
+                free[c + d] = false;
+            }
+            c += z;
+        }
+    }
 
     // Resample, remove the regular part of the average, taper, transform.
     let mut real_planner = RealFftPlanner::<f64>::new();
