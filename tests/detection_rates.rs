@@ -11,7 +11,10 @@
 //!   `cargo test --release --test detection_rates -- --ignored rates_table --nocapture`.
 //!   `GF_RATES_N` sets the recordings per row (default 200), `GF_RATES_ROWS`
 //!   keeps rows whose name contains one of its comma-separated parts,
-//!   `GF_FAULT_SCALE` multiplies every fault's size (default 1: moderate).
+//!   `GF_FAULT_SCALE` multiplies every fault's size (default 1: moderate),
+//!   `GF_FUSE=demod` (`tsa`, `demod,tsa`) recomputes each verdict with
+//!   those reported-only kinds joining the combiner (an experiment: the
+//!   diagnosis' own verdict does not change).
 //!
 //! Counting (here and in docs/rates-pre-issue-9.md): a healthy recording
 //! called FAULT is a false alarm; a faulty one called FAULT is detected; a
@@ -661,14 +664,53 @@ fn run_one(gb: &Gearbox, row: &Row, seed: u64) -> Outcome {
     match diagnose(&g.recording, gb, &dopts) {
         Err(_) => o.error = true,
         Ok(d) => {
-            o.called_fault = d.verdict == Verdict::Fault;
+            let (fault, gears, shaft) = match fused_with_reported(gb, &d) {
+                Some(f) => (f.fault, f.suspected_gears, f.suspected_shaft),
+                None => (
+                    d.verdict == Verdict::Fault,
+                    d.suspected_gears.clone(),
+                    d.suspected_shaft.clone(),
+                ),
+            };
+            o.called_fault = fault;
             if let Some(f) = g.truth.fault {
-                o.gear_named = o.called_fault && d.suspected_gears.first() == Some(&f.gear);
-                o.shaft_named = o.called_fault && d.suspected_shaft == g.truth.fault_shaft;
+                o.gear_named = o.called_fault && gears.first() == Some(&f.gear);
+                o.shaft_named = o.called_fault && shaft == g.truth.fault_shaft;
             }
         }
     }
     o
+}
+
+/// Experiment (`GF_FUSE=demod`, `tsa` or `demod,tsa`): the verdict the
+/// combiner gives when the named reported-only kinds join the fused
+/// evidence (`evidence::fuse::fuse` over both lists, the diagnosis'
+/// stage modulation and false-alarm rate); `None` without `GF_FUSE`.
+fn fused_with_reported(
+    gb: &Gearbox,
+    d: &gearfault::diagnose::Diagnosis,
+) -> Option<gearfault::evidence::fuse::Fusion> {
+    use gearfault::evidence::EvidenceKind;
+    let which = std::env::var("GF_FUSE").ok()?;
+    let take = |k: EvidenceKind| match k {
+        EvidenceKind::Demodulation => which.contains("demod"),
+        EvidenceKind::TsaDifference | EvidenceKind::TsaResidual => which.contains("tsa"),
+        _ => false,
+    };
+    let mut evidence = d.evidence.clone();
+    evidence.extend(
+        d.diagnostic_evidence
+            .iter()
+            .filter(|e| take(e.kind))
+            .cloned(),
+    );
+    let kin = gb.kinematics(d.speed.input_speed_rpm).expect("kinematics");
+    Some(gearfault::evidence::fuse::fuse(
+        &evidence,
+        &d.stage_modulation,
+        &kin,
+        gearfault::evidence::fuse::RECORDING_FALSE_ALARM_RATE,
+    ))
 }
 
 /// Counts over one row.
