@@ -619,6 +619,9 @@ struct Outcome {
     shaft_named: bool,
     env_fault: bool,
     env_shaft_named: bool,
+    /// With `GF_FUSE`: the verdict with the reported-only kinds fused.
+    fused_fault: bool,
+    fused_gear_named: bool,
 }
 
 /// The baseline on a generated recording: told the first resonance, reads
@@ -664,18 +667,17 @@ fn run_one(gb: &Gearbox, row: &Row, seed: u64) -> Outcome {
     match diagnose(&g.recording, gb, &dopts) {
         Err(_) => o.error = true,
         Ok(d) => {
-            let (fault, gears, shaft) = match fused_with_reported(gb, &d) {
-                Some(f) => (f.fault, f.suspected_gears, f.suspected_shaft),
-                None => (
-                    d.verdict == Verdict::Fault,
-                    d.suspected_gears.clone(),
-                    d.suspected_shaft.clone(),
-                ),
-            };
-            o.called_fault = fault;
+            o.called_fault = d.verdict == Verdict::Fault;
             if let Some(f) = g.truth.fault {
-                o.gear_named = o.called_fault && gears.first() == Some(&f.gear);
-                o.shaft_named = o.called_fault && shaft == g.truth.fault_shaft;
+                o.gear_named = o.called_fault && d.suspected_gears.first() == Some(&f.gear);
+                o.shaft_named = o.called_fault && d.suspected_shaft == g.truth.fault_shaft;
+            }
+            if let Some(fu) = fused_with_reported(gb, &d) {
+                o.fused_fault = fu.fault;
+                o.fused_gear_named = fu.fault
+                    && g.truth
+                        .fault
+                        .is_some_and(|f| fu.suspected_gears.first() == Some(&f.gear));
             }
         }
     }
@@ -723,6 +725,8 @@ struct Tally {
     shaft_named: usize,
     env_fault: usize,
     env_shaft_named: usize,
+    fused_fault: usize,
+    fused_gear_named: usize,
 }
 
 fn tally(gb: &Gearbox, row: &Row, seeds: impl IntoParallelIterator<Item = u64>) -> Tally {
@@ -736,6 +740,8 @@ fn tally(gb: &Gearbox, row: &Row, seeds: impl IntoParallelIterator<Item = u64>) 
         shaft_named: count(|o| o.shaft_named),
         env_fault: count(|o| o.env_fault),
         env_shaft_named: count(|o| o.env_shaft_named),
+        fused_fault: count(|o| o.fused_fault),
+        fused_gear_named: count(|o| o.fused_gear_named),
     }
 }
 
@@ -986,13 +992,29 @@ fn rates_table() {
             tally(&gb, row, (base..base + n).collect::<Vec<u64>>())
         })
         .collect();
-    println!("| row | N | errors | gearfault: false alarm / detected % | gear named % of detected | shaft named % of detected | envelope: false alarm / detected % | envelope shaft named % of detected |");
-    println!("|---|---|---|---|---|---|---|---|");
+    let fused = std::env::var("GF_FUSE").ok();
+    let fused_head = fused.as_ref().map_or(String::new(), |k| {
+        format!(" fused with {k}: false alarm / detected % | fused: gear named % |")
+    });
+    println!("| row | N | errors | gearfault: false alarm / detected % | gear named % of detected | shaft named % of detected | envelope: false alarm / detected % | envelope shaft named % of detected |{fused_head}");
+    println!(
+        "|---|---|---|---|---|---|---|---|{}",
+        if fused.is_some() { "---|---|" } else { "" }
+    );
     for ((_, row), t) in rows.iter().zip(&tallies) {
         let faulty = row.options.fault.is_some();
         let dash = |s: String| if faulty { s } else { "-".into() };
+        let fused_cols = if fused.is_some() {
+            format!(
+                " {} | {} |",
+                pct(t.fused_fault, t.n),
+                dash(pct(t.fused_gear_named, t.fused_fault))
+            )
+        } else {
+            String::new()
+        };
         println!(
-            "| {} | {} | {} | {} | {} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {} | {} |{fused_cols}",
             row.name,
             t.n,
             t.errors,

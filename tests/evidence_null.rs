@@ -103,7 +103,12 @@ fn collect(n: u64, scene_filter: &[String]) -> Vec<(Key, Vec<f64>)> {
         if !scene_filter.is_empty() && !scene_filter.iter().any(|f| name.contains(f.as_str())) {
             continue;
         }
-        let base = NULL_SEED + si as u64 * SEED_STRIDE;
+        // GF_NULL_BASE: the first seed (e.g. a detection_rates row's,
+        // whose SNR draw this file shares).
+        let base = std::env::var("GF_NULL_BASE")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(NULL_SEED + si as u64 * SEED_STRIDE);
         let all: Vec<(u64, Vec<Evidence>)> = (base..base + n)
             .into_par_iter()
             .map(|s| (s, items(&gb, c, speed, s)))
