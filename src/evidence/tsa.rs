@@ -48,7 +48,10 @@
 //! at most -67 dB.
 //! Orders near strong lines that are not synchronous with the shaft (other
 //! shafts' sidebands, mains, discounted tones) are left out of every offset
-//! alike ([`OrderSpectra::free`]), as are orders below
+//! alike ([`OrderSpectra::free`]; every mains harmonic present is, even
+//! at a whole order, where the discounting leaves it), as are the second
+//! orders of the shaft's own mesh harmonics
+//! ([`ECCENTRICITY_SIDEBAND_ORDERS`]), orders below
 //! [`DEFAULT_SHAFT_HARMONICS`]` + 1` times the fastest shaft rate (unbalance
 //! and misalignment of every shaft live there) and near the record's
 //! Nyquist order.
@@ -802,6 +805,33 @@ mod tests {
             let want = t * t - 3.0 * t;
             assert!((cubic_at(&x, t) - want).abs() < 1e-12, "t {t}");
         }
+    }
+
+    #[test]
+    fn upsampled_tone_is_band_limited_and_its_cubic_reading_has_no_image() {
+        // A tone at 0.4 cycles per sample (200 Hz at 512 Hz), off the
+        // FFT grid, on a drift: the fine grid matches it away from the
+        // ends, and the cubic reading between fine points is within Keys'
+        // error there (-67 dB at 0.45 / 8; the direct reading's is -8 dB).
+        let n = 4096;
+        let f = 0.4 + 0.37 / n as f64;
+        let truth = |t: f64| (std::f64::consts::TAU * f * t + 0.3).cos() + 1e-3 * t;
+        let x: Vec<f64> = (0..n).map(|i| truth(i as f64)).collect();
+        let mut planner = RealFftPlanner::<f64>::new();
+        let fwd = planner.plan_fft_forward(n);
+        let inv = planner.plan_fft_inverse(n * UPSAMPLE_FACTOR);
+        let y = upsample(&x, &*fwd, &*inv);
+        let k = UPSAMPLE_FACTOR as f64;
+        let (mut fine, mut cubic_fine, mut cubic_direct) = (0.0f64, 0.0f64, 0.0f64);
+        for i in n / 4..3 * n / 4 {
+            let t = i as f64 + 0.37;
+            fine = fine.max((y[i * UPSAMPLE_FACTOR] - truth(i as f64)).abs());
+            cubic_fine = cubic_fine.max((cubic_at(&y, k * t) - truth(t)).abs());
+            cubic_direct = cubic_direct.max((cubic_at(&x, t) - truth(t)).abs());
+        }
+        assert!(fine < 1e-3, "fine grid error {fine}");
+        assert!(cubic_fine < 2e-3, "cubic on the fine grid {cubic_fine}");
+        assert!(cubic_direct > 0.1, "direct cubic error {cubic_direct}");
     }
 
     #[test]
