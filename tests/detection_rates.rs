@@ -11,7 +11,10 @@
 //!   `cargo test --release --test detection_rates -- --ignored rates_table --nocapture`.
 //!   `GF_RATES_N` sets the recordings per row (default 200), `GF_RATES_ROWS`
 //!   keeps rows whose name contains one of its comma-separated parts,
-//!   `GF_FAULT_SCALE` multiplies every fault's size (default 1: moderate).
+//!   `GF_FAULT_SCALE` multiplies every fault's size (default 1: moderate),
+//!   `GF_FUSE=demod` (`tsa`, `demod,tsa`) recomputes each verdict with
+//!   those reported-only kinds joining the combiner (an experiment: the
+//!   diagnosis' own verdict does not change).
 //!
 //! Counting (here and in docs/rates-pre-issue-9.md): a healthy recording
 //! called FAULT is a false alarm; a faulty one called FAULT is detected; a
@@ -616,6 +619,9 @@ struct Outcome {
     shaft_named: bool,
     env_fault: bool,
     env_shaft_named: bool,
+    /// With `GF_FUSE`: the verdict with the reported-only kinds fused.
+    fused_fault: bool,
+    fused_gear_named: bool,
 }
 
 /// The baseline on a generated recording: told the first resonance, reads
@@ -666,9 +672,47 @@ fn run_one(gb: &Gearbox, row: &Row, seed: u64) -> Outcome {
                 o.gear_named = o.called_fault && d.suspected_gears.first() == Some(&f.gear);
                 o.shaft_named = o.called_fault && d.suspected_shaft == g.truth.fault_shaft;
             }
+            if let Some(fu) = fused_with_reported(gb, &d) {
+                o.fused_fault = fu.fault;
+                o.fused_gear_named = fu.fault
+                    && g.truth
+                        .fault
+                        .is_some_and(|f| fu.suspected_gears.first() == Some(&f.gear));
+            }
         }
     }
     o
+}
+
+/// Experiment (`GF_FUSE=demod`, `tsa` or `demod,tsa`): the verdict the
+/// combiner gives when the named reported-only kinds join the fused
+/// evidence (`evidence::fuse::fuse` over both lists, the diagnosis'
+/// stage modulation and false-alarm rate); `None` without `GF_FUSE`.
+fn fused_with_reported(
+    gb: &Gearbox,
+    d: &gearfault::diagnose::Diagnosis,
+) -> Option<gearfault::evidence::fuse::Fusion> {
+    use gearfault::evidence::EvidenceKind;
+    let which = std::env::var("GF_FUSE").ok()?;
+    let take = |k: EvidenceKind| match k {
+        EvidenceKind::Demodulation => which.contains("demod"),
+        EvidenceKind::TsaDifference | EvidenceKind::TsaResidual => which.contains("tsa"),
+        _ => false,
+    };
+    let mut evidence = d.evidence.clone();
+    evidence.extend(
+        d.diagnostic_evidence
+            .iter()
+            .filter(|e| take(e.kind))
+            .cloned(),
+    );
+    let kin = gb.kinematics(d.speed.input_speed_rpm).expect("kinematics");
+    Some(gearfault::evidence::fuse::fuse(
+        &evidence,
+        &d.stage_modulation,
+        &kin,
+        gearfault::evidence::fuse::RECORDING_FALSE_ALARM_RATE,
+    ))
 }
 
 /// Counts over one row.
@@ -681,6 +725,8 @@ struct Tally {
     shaft_named: usize,
     env_fault: usize,
     env_shaft_named: usize,
+    fused_fault: usize,
+    fused_gear_named: usize,
 }
 
 fn tally(gb: &Gearbox, row: &Row, seeds: impl IntoParallelIterator<Item = u64>) -> Tally {
@@ -694,6 +740,8 @@ fn tally(gb: &Gearbox, row: &Row, seeds: impl IntoParallelIterator<Item = u64>) 
         shaft_named: count(|o| o.shaft_named),
         env_fault: count(|o| o.env_fault),
         env_shaft_named: count(|o| o.env_shaft_named),
+        fused_fault: count(|o| o.fused_fault),
+        fused_gear_named: count(|o| o.fused_gear_named),
     }
 }
 
@@ -943,13 +991,29 @@ fn rates_table() {
             tally(&gb, row, (base..base + n).collect::<Vec<u64>>())
         })
         .collect();
-    println!("| row | N | errors | gearfault: false alarm / detected % | gear named % of detected | shaft named % of detected | envelope: false alarm / detected % | envelope shaft named % of detected |");
-    println!("|---|---|---|---|---|---|---|---|");
+    let fused = std::env::var("GF_FUSE").ok();
+    let fused_head = fused.as_ref().map_or(String::new(), |k| {
+        format!(" fused with {k}: false alarm / detected % | fused: gear named % |")
+    });
+    println!("| row | N | errors | gearfault: false alarm / detected % | gear named % of detected | shaft named % of detected | envelope: false alarm / detected % | envelope shaft named % of detected |{fused_head}");
+    println!(
+        "|---|---|---|---|---|---|---|---|{}",
+        if fused.is_some() { "---|---|" } else { "" }
+    );
     for ((_, row), t) in rows.iter().zip(&tallies) {
         let faulty = row.options.fault.is_some();
         let dash = |s: String| if faulty { s } else { "-".into() };
+        let fused_cols = if fused.is_some() {
+            format!(
+                " {} | {} |",
+                pct(t.fused_fault, t.n),
+                dash(pct(t.fused_gear_named, t.fused_fault))
+            )
+        } else {
+            String::new()
+        };
         println!(
-            "| {} | {} | {} | {} | {} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {} | {} |{fused_cols}",
             row.name,
             t.n,
             t.errors,

@@ -2,9 +2,9 @@
 //! (McFadden 1986, 1987), with an exact null from incommensurate averages.
 //!
 //! For shaft `s` and a stage whose gear on `s` has `Z` teeth, the band of
-//! mesh harmonic `h` is the shaft orders `k` with `2 <= |k - hZ| < Z/2`
-//! (half the mesh spacing; the carrier and its first-order sidebands, a
-//! healthy gear's eccentricity, are left out), nearer `hZ` than any
+//! mesh harmonic `h` is the shaft orders `k` with `3 <= |k - hZ| < Z/2`
+//! (half the mesh spacing; the carrier and its first- and second-order
+//! sidebands, a healthy gear's eccentricity, are left out), nearer `hZ` than any
 //! harmonic of the other gears on `s` (their bands would overlap), and free
 //! of known lines ([`super::tsa::OrderSpectra::free`]). Shifted to baseband
 //! it is the complex modulation `delta(theta) = sum_k X[kR] e^{2 pi i (k - hZ) theta}`
@@ -47,14 +47,17 @@
 //! project with an unrelated phase and lose half their power on average.
 //! The stage whose item has the smallest p-value names the gear.
 
-use super::tsa::{item_from_p, order_spectra, OrderOptions, OrderSpectra, MIN_REVOLUTIONS};
+use super::tsa::{
+    item_from_p, order_spectra_from, OrderOptions, OrderSpectra, Upsampled, MIN_REVOLUTIONS,
+};
 use super::{Backing, Evidence, EvidenceInput, EvidenceKind};
 use rustfft::num_complex::Complex;
 use rustfft::FftPlanner;
 use statrs::distribution::{ContinuousCDF, FisherSnedecor};
 
-/// Smallest sideband order in a band: first orders are eccentricity.
-pub const MIN_SIDEBAND_ORDER: usize = 2;
+/// Smallest sideband order in a band: first and second orders are
+/// eccentricity's ([`super::tsa::ECCENTRICITY_SIDEBAND_ORDERS`]).
+pub const MIN_SIDEBAND_ORDER: usize = super::tsa::ECCENTRICITY_SIDEBAND_ORDERS + 1;
 
 /// Fewest free sideband orders for a band to be read.
 pub const MIN_BAND_ORDERS: usize = 4;
@@ -81,8 +84,11 @@ pub struct DemodOptions {
 pub fn demod_evidence(input: &EvidenceInput, opts: &DemodOptions) -> Vec<Evidence> {
     let mut out = Vec::new();
     let mut planner = FftPlanner::<f64>::new();
+    let Some(up) = Upsampled::new(input) else {
+        return out;
+    };
     for s in &input.kinematics.shafts {
-        let Some(spec) = order_spectra(input, &s.shaft, &opts.orders) else {
+        let Some(spec) = order_spectra_from(input, &up, &s.shaft, &opts.orders) else {
             continue;
         };
         out.extend(demod_items(input, &spec, opts, &mut planner));
@@ -326,8 +332,11 @@ pub fn tsa_and_demod_evidence(
 ) -> (Vec<Evidence>, Vec<Evidence>) {
     let mut planner = FftPlanner::<f64>::new();
     let (mut t, mut d) = (Vec::new(), Vec::new());
+    let Some(up) = Upsampled::new(input) else {
+        return (t, d);
+    };
     for s in &input.kinematics.shafts {
-        let Some(spec) = order_spectra(input, &s.shaft, &tsa.orders) else {
+        let Some(spec) = order_spectra_from(input, &up, &s.shaft, &tsa.orders) else {
             continue;
         };
         t.extend(super::tsa::tsa_item(input, &spec, &mut planner));

@@ -24,9 +24,34 @@
 //!   synchronous component, which sums to zero over the revolutions.
 //!
 //! So the `R` offsets give one observed and `R - 1` surrogate spectra.
+//!
+//! # Resampling
+//! The resampling must not itself make synchronous content. Cubic
+//! convolution read at positions `1 + i S / M` of the record is a
+//! periodically time-varying filter: its error on a line of order `c`
+//! (Keys' kernel response at the image frequency) repeats with the
+//! fractional part of the position, i.e. it is a line at order
+//! `c + m (M - S)`, `m = +-1, +-2, ...`. When `S` is within about `1 / R`
+//! of a whole number, these images sit at whole orders: every revolution
+//! is sampled at the same fractional positions, the interpolation error is
+//! periodic with the shaft, and it is averaged into the synchronous
+//! bins (`j = 0`) and absent from the surrogates. Read on the record's own
+//! grid, a mesh harmonic at 200 Hz (0.4 cycles per sample) has its image
+//! at -8 dB: on healthy recordings of the independent generator this gave
+//! the demodulation's p = 1.6e-7 with pink noise (orders `hZ + 2` of the
+//! input shaft, `S` = 836.999, `M - S` = 27.001; pink noise lowers the
+//! floor at 150-250 Hz, where the images are strongest) and p down to 1e-14
+//! with mains (the mains lines' images). So every channel is first
+//! interpolated band-limited onto a grid [`UPSAMPLE_FACTOR`] times finer
+//! (FFT zero-padding, exact for the record's periodic extension; its end
+//! points joined by removing a line), where the cubic kernel's images are
+//! at most -67 dB.
 //! Orders near strong lines that are not synchronous with the shaft (other
 //! shafts' sidebands, mains, discounted tones) are left out of every offset
-//! alike ([`OrderSpectra::free`]), as are orders below
+//! alike ([`OrderSpectra::free`]; every mains harmonic present is, even
+//! at a whole order, where the discounting leaves it), as are the second
+//! orders of the shaft's own mesh harmonics
+//! ([`ECCENTRICITY_SIDEBAND_ORDERS`]), orders below
 //! [`DEFAULT_SHAFT_HARMONICS`]` + 1` times the fastest shaft rate (unbalance
 //! and misalignment of every shaft live there) and near the record's
 //! Nyquist order.
@@ -56,6 +81,7 @@
 //! ([`Null::Gamma`] of shape 1): [`Null`] has no Student-t yet; the FM4 value and
 //! the fit are in the backing.
 
+use super::discount::{MAINS_HZ, MAINS_TOLERANCE_REL};
 use super::{Backing, Evidence, EvidenceInput, EvidenceKind, Null};
 use crate::indicators::DEFAULT_SHAFT_HARMONICS;
 use realfft::RealFftPlanner;
@@ -67,6 +93,20 @@ use statrs::distribution::{ContinuousCDF, Normal, StudentsT};
 /// surrogate offsets are `R - 1`, and the demodulation's Hotelling statistic
 /// over three axes needs at least three of them.
 pub const MIN_REVOLUTIONS: usize = 4;
+
+/// Factor by which every channel is first interpolated band-limited (FFT
+/// zero-padding) before the cubic convolution that resamples it to each
+/// shaft's angle (module docs, "Resampling"). Keys' cubic kernel images a
+/// line at `nu` cycles per sample of the grid it reads to `1 - nu` with
+/// relative amplitude `|H(1 - nu) / H(nu)|`: -8 dB at `nu = 0.4` (200 Hz at
+/// 512 Hz, read directly), -67 dB at `nu = 0.45 / 8` (the anti-alias edge
+/// on the 8 times finer grid), -83 dB at `0.45 / 16`. When the shaft's
+/// period is within a bin of a whole number of grid points, the image is
+/// synchronous and lands in the average, not in the surrogates; at 8 it
+/// stays under the noise of any line less than 67 dB over the per-bin
+/// noise, where 16 would double the cost (one inverse FFT of `8 N` points
+/// per axis, shared by every shaft).
+pub const UPSAMPLE_FACTOR: usize = 8;
 
 /// Fraction of the resampled record tapered (half at each end) by the Tukey
 /// window before the order transform. The taper makes the leakage of a
@@ -95,6 +135,17 @@ pub const WHOLE_ORDER_TOLERANCE_BINS: f64 = 0.05;
 /// Orders left out below the record's Nyquist order (the resampling's
 /// interpolation images and the anti-alias roll-off live there).
 pub const NYQUIST_GUARD_ORDERS: f64 = 2.0;
+
+/// Sideband orders around the shaft's own mesh harmonics that are never
+/// read (the first is subtracted with the regular part, the others left
+/// out): eccentricity of index `beta` (rad of the mesh fundamental) phase
+/// modulates harmonic `h` by `h beta`, whose second-order sidebands are
+/// `(h beta)^2 / 8` of the carrier, -30 dB at the tenth harmonic for
+/// 0.05 rad; healthy, synchronous and read as a modulation otherwise (on
+/// the independent generator's healthy recordings with every confounder,
+/// demodulation p = 1.2e-4 from orders `c - 2` of strong carriers). The
+/// comb starts at order 3 for the same reason (docs/decision-rule.md).
+pub const ECCENTRICITY_SIDEBAND_ORDERS: usize = 2;
 
 /// Largest `-ln p` stored (p = 1e-304, above the smallest normal f64).
 pub(crate) const MAX_NEG_LN_P: f64 = 700.0;
@@ -187,9 +238,9 @@ fn smooth_at_least(n: usize) -> usize {
 
 /// Value at fractional position `t` (`1 <= t <= n - 3`) by cubic
 /// convolution (Keys 1981, `a = -1/2`: the Catmull-Rom kernel, exact for
-/// quadratics). Hand-written: four taps, and the observed and surrogate
-/// spectra go through the same interpolation, so the nulls do not depend
-/// on its accuracy.
+/// quadratics). Hand-written: four taps. Read on the grid
+/// [`UPSAMPLE_FACTOR`] times finer than the record's: the nulls *do*
+/// depend on its accuracy (module docs, "Resampling").
 #[inline(always)]
 fn cubic_at(x: &[f64], t: f64) -> f64 {
     let i = t as usize;
@@ -249,18 +300,107 @@ pub fn order_spectra(
     shaft: &str,
     opts: &OrderOptions,
 ) -> Option<OrderSpectra> {
+    order_spectra_from(input, &Upsampled::new(input)?, shaft, opts)
+}
+
+/// The recording's channels interpolated band-limited onto a grid
+/// [`UPSAMPLE_FACTOR`] times finer (shared by every shaft's order spectra;
+/// module docs, "Resampling").
+#[derive(Debug, Clone)]
+pub struct Upsampled {
+    /// Samples of the original record used (the shortest channel's).
+    pub samples: usize,
+    /// Per axis, `UPSAMPLE_FACTOR * samples` points: point `i` is the
+    /// band-limited value at original position `i / UPSAMPLE_FACTOR`.
+    pub channels: Vec<Vec<f64>>,
+}
+
+impl Upsampled {
+    /// Upsamples every channel of `input`; `None` when a channel is not
+    /// finite or the record is shorter than 8 samples.
+    pub fn new(input: &EvidenceInput) -> Option<Self> {
+        let n = input.channels.iter().map(|c| c.len()).min()?;
+        if n < 8
+            || input
+                .channels
+                .iter()
+                .any(|c| c.iter().any(|v| !v.is_finite()))
+        {
+            return None;
+        }
+        let mut planner = RealFftPlanner::<f64>::new();
+        let fwd = planner.plan_fft_forward(n);
+        let inv = planner.plan_fft_inverse(n * UPSAMPLE_FACTOR);
+        let channels = input
+            .channels
+            .iter()
+            .map(|c| upsample(&c[..n], &*fwd, &*inv))
+            .collect();
+        Some(Self {
+            samples: n,
+            channels,
+        })
+    }
+}
+
+/// Band-limited interpolation of `x` onto a grid [`UPSAMPLE_FACTOR`] times
+/// finer: the line through the first and last samples is removed (so that
+/// the periodic extension the FFT assumes has no step at the wrap, whose
+/// ringing would spread over the band), the spectrum zero-padded, inverted
+/// and the line added back (exact on any grid).
+fn upsample(
+    x: &[f64],
+    fwd: &dyn realfft::RealToComplex<f64>,
+    inv: &dyn realfft::ComplexToReal<f64>,
+) -> Vec<f64> {
+    let n = x.len();
+    let k = UPSAMPLE_FACTOR;
+    let (a, b) = (x[0], x[n - 1]);
+    let slope = (b - a) / (n - 1) as f64;
+    let mut d: Vec<f64> = x
+        .iter()
+        .enumerate()
+        .map(|(i, v)| v - a - slope * i as f64)
+        .collect();
+    let mut spec = fwd.make_output_vec();
+    fwd.process(&mut d, &mut spec)
+        .expect("buffer lengths come from the plan");
+    let mut padded = inv.make_input_vec();
+    let scale = 1.0 / n as f64;
+    for (p, c) in padded.iter_mut().zip(&spec) {
+        *p = c * scale;
+    }
+    if n.is_multiple_of(2) {
+        // The Nyquist bin is the cosine at fs/2, split between +-fs/2 once
+        // the grid is finer.
+        padded[n / 2] *= 0.5;
+    }
+    padded[0].im = 0.0;
+    let mut y = inv.make_output_vec();
+    inv.process(&mut padded, &mut y)
+        .expect("buffer lengths come from the plan");
+    let step = slope / k as f64;
+    for (i, v) in y.iter_mut().enumerate() {
+        *v += a + step * i as f64;
+    }
+    y
+}
+
+/// [`order_spectra`] from channels already upsampled ([`Upsampled::new`]
+/// of the same `input`).
+pub fn order_spectra_from(
+    input: &EvidenceInput,
+    up: &Upsampled,
+    shaft: &str,
+    opts: &OrderOptions,
+) -> Option<OrderSpectra> {
     let fs = input.sample_rate_hz;
     let fr = input.kinematics.shaft_freq_hz(shaft)?;
     if !(fs.is_finite() && fs > 0.0 && fr.is_finite() && fr > 0.0 && fr < 0.5 * fs) {
         return None;
     }
-    let n = input.channels.iter().map(|c| c.len()).min()?;
-    if input.channels.is_empty()
-        || input
-            .channels
-            .iter()
-            .any(|c| c.iter().any(|v| !v.is_finite()))
-    {
+    let n = up.samples;
+    if up.channels.is_empty() {
         return None;
     }
     let s = fs / fr;
@@ -325,6 +465,18 @@ pub fn order_spectra(
     let mut free: Vec<bool> = (0..=max_order)
         .map(|k| k >= low_order && k <= high_order && !regular[k])
         .collect();
+    // Second orders of the shaft's own mesh harmonics: eccentricity's.
+    for &z in &gear_teeth {
+        let z = z as usize;
+        let mut c = z;
+        while c + ECCENTRICITY_SIDEBAND_ORDERS <= max_order {
+            for d in 2..=ECCENTRICITY_SIDEBAND_ORDERS {
+                free[c - d] = false;
+                free[c + d] = false;
+            }
+            c += z;
+        }
+    }
 
     // Resample, remove the regular part of the average, taper, transform.
     let mut real_planner = RealFftPlanner::<f64>::new();
@@ -337,10 +489,10 @@ pub fn order_spectra(
     let mut resampled = vec![0.0; len];
     let mut avg = vec![0.0; m];
     let mut avg_spec = fwd_m.make_output_vec();
-    for ch in input.channels {
-        let x = &ch[..n];
+    let kf = UPSAMPLE_FACTOR as f64;
+    for x in &up.channels {
         for (i, v) in resampled.iter_mut().enumerate() {
-            *v = cubic_at(x, 1.0 + i as f64 * step);
+            *v = cubic_at(x, kf * (1.0 + i as f64 * step));
         }
         avg.iter_mut().for_each(|v| *v = 0.0);
         for rev in resampled.chunks_exact(m) {
@@ -376,8 +528,32 @@ pub fn order_spectra(
         bins.push(out);
     }
 
-    // Leave out the orders near strong off-bin lines.
+    // Mains harmonics wherever they are: the discounting leaves a mains
+    // line within a few bins of a shaft harmonic to the evidence, and one
+    // within a bin of a whole order of this shaft is synchronous for the
+    // record (module docs). Each harmonic's peak within the grid's
+    // tolerance joins the off-bin lines and is left out when present.
     let rf = r as f64;
+    let nyquist_hz = 0.5 * fs;
+    let bin_count = bins.first().map_or(0, Vec::len);
+    for base in MAINS_HZ {
+        let mut k = 1.0;
+        while k * base * (1.0 - MAINS_TOLERANCE_REL) < nyquist_hz && bin_count > 0 {
+            let bin_of = |f_hz: f64| f_hz / fr * rf;
+            let lo = bin_of(k * base * (1.0 - MAINS_TOLERANCE_REL))
+                .floor()
+                .max(0.0) as usize;
+            let hi =
+                (bin_of(k * base * (1.0 + MAINS_TOLERANCE_REL)).ceil() as usize).min(bin_count - 1);
+            let power = |b: usize| bins.iter().map(|axis| axis[b].norm_sqr()).sum::<f64>();
+            if let Some(b) = (lo..=hi).max_by(|&a, &b| power(a).total_cmp(&power(b))) {
+                off_bin.push(b as f64 / rf);
+            }
+            k += 1.0;
+        }
+    }
+
+    // Leave out the orders near strong off-bin lines.
     for &x in &off_bin {
         let b = (x * rf).round() as isize;
         let present = bins.iter().any(|axis| {
@@ -512,8 +688,11 @@ pub(crate) fn single_gear(input: &EvidenceInput, shaft: &str) -> (Option<usize>,
 pub fn tsa_evidence(input: &EvidenceInput, opts: &TsaEvidenceOptions) -> Vec<Evidence> {
     let mut out = Vec::new();
     let mut planner = FftPlanner::<f64>::new();
+    let Some(up) = Upsampled::new(input) else {
+        return out;
+    };
     for s in &input.kinematics.shafts {
-        let Some(spec) = order_spectra(input, &s.shaft, &opts.orders) else {
+        let Some(spec) = order_spectra_from(input, &up, &s.shaft, &opts.orders) else {
             continue;
         };
         if let Some(e) = tsa_item(input, &spec, &mut planner) {
@@ -637,6 +816,33 @@ mod tests {
             let want = t * t - 3.0 * t;
             assert!((cubic_at(&x, t) - want).abs() < 1e-12, "t {t}");
         }
+    }
+
+    #[test]
+    fn upsampled_tone_is_band_limited_and_its_cubic_reading_has_no_image() {
+        // A tone at 0.4 cycles per sample (200 Hz at 512 Hz), off the
+        // FFT grid, on a drift: the fine grid matches it away from the
+        // ends, and the cubic reading between fine points is within Keys'
+        // error there (-67 dB at 0.45 / 8; the direct reading's is -8 dB).
+        let n = 4096;
+        let f = 0.4 + 0.37 / n as f64;
+        let truth = |t: f64| (std::f64::consts::TAU * f * t + 0.3).cos() + 1e-3 * t;
+        let x: Vec<f64> = (0..n).map(|i| truth(i as f64)).collect();
+        let mut planner = RealFftPlanner::<f64>::new();
+        let fwd = planner.plan_fft_forward(n);
+        let inv = planner.plan_fft_inverse(n * UPSAMPLE_FACTOR);
+        let y = upsample(&x, &*fwd, &*inv);
+        let k = UPSAMPLE_FACTOR as f64;
+        let (mut fine, mut cubic_fine, mut cubic_direct) = (0.0f64, 0.0f64, 0.0f64);
+        for i in n / 4..3 * n / 4 {
+            let t = i as f64 + 0.37;
+            fine = fine.max((y[i * UPSAMPLE_FACTOR] - truth(i as f64)).abs());
+            cubic_fine = cubic_fine.max((cubic_at(&y, k * t) - truth(t)).abs());
+            cubic_direct = cubic_direct.max((cubic_at(&x, t) - truth(t)).abs());
+        }
+        assert!(fine < 1e-3, "fine grid error {fine}");
+        assert!(cubic_fine < 2e-3, "cubic on the fine grid {cubic_fine}");
+        assert!(cubic_direct > 0.1, "direct cubic error {cubic_direct}");
     }
 
     #[test]
