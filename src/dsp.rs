@@ -377,3 +377,54 @@ impl Biquad {
         }
     }
 }
+
+/// FFT plans cached per thread. rustfft's planners keep the plans (and
+/// their twiddle tables, one `sin_cos` per point) they made, but only for
+/// as long as the planner lives: the evidence kinds and the tracker each
+/// made a planner per call, so every diagnosis recomputed the twiddles of
+/// every size (11 % of the spectrum path's time in `sincos`). These
+/// handles plan through one planner per thread instead; a plan depends on
+/// its size only, so results are unchanged bit for bit. The cache grows
+/// with the distinct sizes a thread meets (a batch of recordings of one
+/// length reuses them).
+pub mod plans {
+    use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
+    use rustfft::{Fft, FftPlanner};
+    use std::cell::RefCell;
+    use std::sync::Arc;
+
+    thread_local! {
+        static REAL: RefCell<RealFftPlanner<f64>> = RefCell::new(RealFftPlanner::new());
+        static COMPLEX: RefCell<FftPlanner<f64>> = RefCell::new(FftPlanner::new());
+    }
+
+    /// Real-to-complex and complex-to-real plans from the thread's cache.
+    #[derive(Debug, Default, Clone, Copy)]
+    pub struct RealPlans;
+
+    impl RealPlans {
+        /// Forward real FFT of `len` points.
+        pub fn plan_fft_forward(&mut self, len: usize) -> Arc<dyn RealToComplex<f64>> {
+            REAL.with(|p| p.borrow_mut().plan_fft_forward(len))
+        }
+        /// Inverse real FFT of `len` points.
+        pub fn plan_fft_inverse(&mut self, len: usize) -> Arc<dyn ComplexToReal<f64>> {
+            REAL.with(|p| p.borrow_mut().plan_fft_inverse(len))
+        }
+    }
+
+    /// Complex plans from the thread's cache.
+    #[derive(Debug, Default, Clone, Copy)]
+    pub struct ComplexPlans;
+
+    impl ComplexPlans {
+        /// Forward complex FFT of `len` points.
+        pub fn plan_fft_forward(&mut self, len: usize) -> Arc<dyn Fft<f64>> {
+            COMPLEX.with(|p| p.borrow_mut().plan_fft_forward(len))
+        }
+        /// Inverse complex FFT of `len` points.
+        pub fn plan_fft_inverse(&mut self, len: usize) -> Arc<dyn Fft<f64>> {
+            COMPLEX.with(|p| p.borrow_mut().plan_fft_inverse(len))
+        }
+    }
+}

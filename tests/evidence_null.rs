@@ -317,6 +317,8 @@ fn probe() {
         gearbox: &gb,
         spectrum: &spectrum,
         discounted_hz: &discounted_hz,
+        discounted_bands_hz: &[],
+        tracking_error_band_hz: 0.0,
     };
     for s in &kin.shafts {
         let spec = order_spectra(&input, &s.shaft, &OrderOptions::default()).unwrap();

@@ -289,9 +289,9 @@ pub struct Diagnosis {
     /// Model-independent evidence, each item with its statistic, null and
     /// p-value: the items the fusion combines.
     pub evidence: Vec<Evidence>,
-    /// Evidence computed and reported but not combined (TSA difference FM4,
-    /// mesh demodulation): their nulls did not yet hold on independent
-    /// healthy recordings with pink noise and eccentricity.
+    /// Evidence computed and reported but not combined (the TSA difference
+    /// FM4: its null is still loose in the tail on independent healthy
+    /// recordings).
     pub diagnostic_evidence: Vec<Evidence>,
     /// The combiner's outcome: the verdict, the shaft and gears.
     pub fusion: Fusion,
@@ -936,12 +936,12 @@ pub fn diagnose_with(
 /// spectrum per shaft), and the envelope of the most impulsive band, with
 /// what the envelope discounted (bearing impacts, knocks).
 ///
-/// Returns the items that enter the fusion (the envelope), the items that
-/// are reported but do not decide (TSA and demodulation: on the
-/// independent generator's healthy recordings their nulls were not yet
-/// honest, 3 false alarms in 24 with pink noise and 1 in 24 with
-/// eccentricity's phase modulation; docs/decision-rule.md), and what the
-/// envelope discounted.
+/// Returns the items that enter the fusion (the envelope and the
+/// demodulation, whose null holds on the independent generator's healthy
+/// recordings of every confounder: tests/evidence_null.rs), the items that
+/// are reported but do not decide (the TSA difference FM4, whose
+/// Student-t null on ln FM4 is still loose in its tail: 5 of 2400 items
+/// below 1e-3 where 2.4 are expected), and what the envelope discounted.
 fn time_domain_evidence(input: &EvidenceInput) -> (Vec<Evidence>, Vec<Evidence>, Vec<Discounted>) {
     let (tsa, demod) = crate::evidence::demod::tsa_and_demod_evidence(
         input,
@@ -952,9 +952,9 @@ fn time_domain_evidence(input: &EvidenceInput) -> (Vec<Evidence>, Vec<Evidence>,
         input,
         &crate::evidence::envelope::EnvelopeOptions::default(),
     );
-    let mut reported = tsa;
-    reported.extend(demod);
-    (envelope, reported, discounted)
+    let mut fused = envelope;
+    fused.extend(demod);
+    (fused, tsa, discounted)
 }
 
 /// Least-squares input speed from detected mesh lines (harmonics up to

@@ -52,7 +52,6 @@ use super::tsa::{
 };
 use super::{Backing, Evidence, EvidenceInput, EvidenceKind};
 use rustfft::num_complex::Complex;
-use rustfft::FftPlanner;
 use statrs::distribution::{ContinuousCDF, FisherSnedecor};
 
 /// Smallest sideband order in a band: first and second orders are
@@ -83,7 +82,7 @@ pub struct DemodOptions {
 /// shaft), for shafts with at least [`MIN_REVOLUTIONS`] (module docs).
 pub fn demod_evidence(input: &EvidenceInput, opts: &DemodOptions) -> Vec<Evidence> {
     let mut out = Vec::new();
-    let mut planner = FftPlanner::<f64>::new();
+    let mut planner = crate::dsp::plans::ComplexPlans;
     let Some(up) = Upsampled::new(input) else {
         return out;
     };
@@ -101,7 +100,7 @@ pub fn demod_items(
     input: &EvidenceInput,
     spec: &OrderSpectra,
     opts: &DemodOptions,
-    planner: &mut FftPlanner<f64>,
+    planner: &mut crate::dsp::plans::ComplexPlans,
 ) -> Vec<Evidence> {
     let mut out = Vec::new();
     let axes = spec.bins.len();
@@ -330,7 +329,7 @@ pub fn tsa_and_demod_evidence(
     tsa: &super::tsa::TsaEvidenceOptions,
     demod: &DemodOptions,
 ) -> (Vec<Evidence>, Vec<Evidence>) {
-    let mut planner = FftPlanner::<f64>::new();
+    let mut planner = crate::dsp::plans::ComplexPlans;
     let (mut t, mut d) = (Vec::new(), Vec::new());
     let Some(up) = Upsampled::new(input) else {
         return (t, d);

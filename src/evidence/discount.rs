@@ -239,7 +239,7 @@ fn add_resampled_tone_spectrum(
     f_hz: f64,
     df_hz: f64,
     scale: f64,
-    planner: &mut rustfft::FftPlanner<f64>,
+    planner: &mut crate::dsp::plans::ComplexPlans,
     out: &mut [f64],
 ) {
     use rustfft::num_complex::Complex;
@@ -326,7 +326,7 @@ pub fn smeared_tone_bands(
         return (bands, items);
     }
     let positions = crate::tracking::resample::grid_positions(angle_rev);
-    let mut planner = rustfft::FftPlanner::new();
+    let mut planner = crate::dsp::plans::ComplexPlans;
     let n_axes = original.n_axes.max(1) as f64;
     let excess = |lo: usize, hi: usize| -> f64 {
         original.z[lo..=hi.min(n_bins - 1)]

@@ -49,9 +49,7 @@
 use super::tsa::{known_lines_hz, single_gear};
 use super::{Backing, Discounted, Evidence, EvidenceInput, EvidenceKind, Null};
 use crate::indicators::DEFAULT_SHAFT_HARMONICS;
-use realfft::RealFftPlanner;
 use rustfft::num_complex::Complex;
-use rustfft::FftPlanner;
 
 /// Harmonics of a shaft's rate summed (default): an impact train once per
 /// turn puts its envelope's power in many harmonics; 20 reaches 20 times
@@ -152,7 +150,7 @@ pub fn envelope_evidence(
     let df = fs / n as f64;
     let nb = n / 2 + 1;
     // 1. Hann spectra, notched.
-    let mut planner = RealFftPlanner::<f64>::new();
+    let mut planner = crate::dsp::plans::RealPlans;
     let fwd = planner.plan_fft_forward(n);
     let hann: Vec<f64> = (0..n)
         .map(|i| 0.5 - 0.5 * (2.0 * std::f64::consts::PI * i as f64 / n as f64).cos())
@@ -224,7 +222,7 @@ pub fn envelope_evidence(
     }
 
     // 2. Kurtogram.
-    let mut cplan = FftPlanner::<f64>::new();
+    let mut cplan = crate::dsp::plans::ComplexPlans;
     let mut best: Option<(f64, usize, usize)> = None; // (kurtosis, lo bin, hi bin)
     let mut all_kurtosis = Vec::new();
     for level in 1..=opts.levels.max(1) {
@@ -460,7 +458,7 @@ fn band_kurtosis(
     keep: &[bool],
     lo: usize,
     hi: usize,
-    planner: &mut FftPlanner<f64>,
+    planner: &mut crate::dsp::plans::ComplexPlans,
 ) -> f64 {
     let len = hi - lo;
     let ifft = planner.plan_fft_inverse(len);

@@ -84,9 +84,7 @@
 use super::discount::{MAINS_HZ, MAINS_TOLERANCE_REL};
 use super::{Backing, Evidence, EvidenceInput, EvidenceKind, Null};
 use crate::indicators::DEFAULT_SHAFT_HARMONICS;
-use realfft::RealFftPlanner;
 use rustfft::num_complex::Complex;
-use rustfft::FftPlanner;
 use statrs::distribution::{ContinuousCDF, Normal, StudentsT};
 
 /// Fewest complete revolutions for which a shaft gets evidence: the
@@ -328,7 +326,7 @@ impl Upsampled {
         {
             return None;
         }
-        let mut planner = RealFftPlanner::<f64>::new();
+        let mut planner = crate::dsp::plans::RealPlans;
         let fwd = planner.plan_fft_forward(n);
         let inv = planner.plan_fft_inverse(n * UPSAMPLE_FACTOR);
         let channels = input
@@ -479,7 +477,7 @@ pub fn order_spectra_from(
     }
 
     // Resample, remove the regular part of the average, taper, transform.
-    let mut real_planner = RealFftPlanner::<f64>::new();
+    let mut real_planner = crate::dsp::plans::RealPlans;
     let fwd_m = real_planner.plan_fft_forward(m);
     let inv_m = real_planner.plan_fft_inverse(m);
     let fwd = real_planner.plan_fft_forward(len);
@@ -687,7 +685,7 @@ pub(crate) fn single_gear(input: &EvidenceInput, shaft: &str) -> (Option<usize>,
 /// [`MIN_REVOLUTIONS`] (module docs for the statistic and its null).
 pub fn tsa_evidence(input: &EvidenceInput, opts: &TsaEvidenceOptions) -> Vec<Evidence> {
     let mut out = Vec::new();
-    let mut planner = FftPlanner::<f64>::new();
+    let mut planner = crate::dsp::plans::ComplexPlans;
     let Some(up) = Upsampled::new(input) else {
         return out;
     };
@@ -706,7 +704,7 @@ pub fn tsa_evidence(input: &EvidenceInput, opts: &TsaEvidenceOptions) -> Vec<Evi
 pub fn tsa_item(
     input: &EvidenceInput,
     spec: &OrderSpectra,
-    planner: &mut FftPlanner<f64>,
+    planner: &mut crate::dsp::plans::ComplexPlans,
 ) -> Option<Evidence> {
     let m = spec.points_per_revolution;
     let r = spec.revolutions;
@@ -828,7 +826,7 @@ mod tests {
         let f = 0.4 + 0.37 / n as f64;
         let truth = |t: f64| (std::f64::consts::TAU * f * t + 0.3).cos() + 1e-3 * t;
         let x: Vec<f64> = (0..n).map(|i| truth(i as f64)).collect();
-        let mut planner = RealFftPlanner::<f64>::new();
+        let mut planner = crate::dsp::plans::RealPlans;
         let fwd = planner.plan_fft_forward(n);
         let inv = planner.plan_fft_inverse(n * UPSAMPLE_FACTOR);
         let y = upsample(&x, &*fwd, &*inv);

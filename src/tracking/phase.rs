@@ -21,7 +21,6 @@ use super::ridge::{HarmonicStrength, Ridge};
 use crate::gearbox::SECONDS_PER_MINUTE;
 use crate::indicators::CubicSpline;
 use realfft::num_complex::Complex;
-use realfft::RealFftPlanner;
 use std::f64::consts::TAU;
 
 /// Iterations stop when the largest angle correction is below this, in
@@ -598,9 +597,9 @@ pub fn refine<S: AsRef<[f64]>>(
 
     // Spectra of the channels that carry a tracked harmonic, then the
     // decimated analytic band signals.
-    let mut planner = RealFftPlanner::<f64>::new();
+    let mut planner = crate::dsp::plans::RealPlans;
     let fft = planner.plan_fft_forward(n_ext);
-    let mut cplanner = rustfft::FftPlanner::<f64>::new();
+    let mut cplanner = crate::dsp::plans::ComplexPlans;
     let ifft = cplanner.plan_fft_inverse(m_len);
     let mut time = fft.make_input_vec();
     let mut freq = fft.make_output_vec();

@@ -15,7 +15,6 @@
 
 use crate::diagnose::SPEED_HARMONICS;
 use crate::gearbox::SECONDS_PER_MINUTE;
-use realfft::RealFftPlanner;
 
 /// Frame length of the short-time spectra in cycles of the slowest mesh
 /// fundamental at the nominal speed: its bin is 1/48 of the line's
@@ -217,7 +216,7 @@ pub fn coarse_ridge<S: AsRef<[f64]>>(
     let step = (hi - lo) / (candidates - 1) as f64;
 
     let n_axes = channels.len();
-    let mut planner = RealFftPlanner::<f64>::new();
+    let mut planner = crate::dsp::plans::RealPlans;
     let fft = planner.plan_fft_forward(frame_len);
     let window: Vec<f64> = (0..frame_len)
         .map(|k| {
