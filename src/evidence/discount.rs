@@ -220,6 +220,11 @@ pub const SMEAR_FLOOR_FRACTION: f64 = 0.1;
 /// keeps 400 points of the bench's 25,600, an 8 Hz band at 512 Hz.
 const MAX_BASEBAND_DECIMATION: usize = 64;
 
+/// Fewest points of the decimated baseband tone (a short record is not
+/// decimated below eight points, where its edge test has no outer half to
+/// speak of).
+const MIN_BASEBAND_POINTS: usize = 8;
+
 /// The baseband spectrum is accepted when its outer half (beyond half the
 /// decimated Nyquist frequency) holds at most this fraction of its power
 /// (dimensionless): a tone 10^7 times the floor (70 dB) then aliases at
@@ -244,7 +249,8 @@ fn add_resampled_tone_spectrum(
 ) {
     use rustfft::num_complex::Complex;
     let n = positions.len();
-    let mut decimation = MAX_BASEBAND_DECIMATION.min(n / 8).max(1);
+    // At least MIN_BASEBAND_POINTS points are transformed.
+    let mut decimation = MAX_BASEBAND_DECIMATION.min(n / MIN_BASEBAND_POINTS).max(1);
     loop {
         let m = n.div_ceil(decimation);
         let mut buf: Vec<Complex<f64>> = (0..m)
