@@ -11,7 +11,7 @@
 //!
 //! Kinds:
 //! - [`EvidenceKind::SidebandComb`]: the summed normalised power of all the
-//!   sideband orders `|j| >= 2` of one shaft around every mesh harmonic of
+//!   sideband orders `|j| >= 3` of one shaft around every mesh harmonic of
 //!   one stage ([`comb`]).
 //! - [`EvidenceKind::TsaDifference`] / [`EvidenceKind::TsaResidual`]: FM4,
 //!   NA4, M6A or kurtosis of a shaft's time-synchronous average after the

@@ -50,8 +50,8 @@
 //! includes a fault's own first orders below one input order (the
 //! intermediate shaft's 1 and 2, the output's 1 to 3, the last passed at
 //! a third): when a recording is resampled they shrink in the resampled
-//! signal, and the time-domain kinds (TSA, demodulation, reported, not
-//! fused) see less of them. The estimate's own error lives in the same
+//! signal, and the time-domain kinds (the TSA, reported, and the
+//! demodulation, fused) see less of them. The estimate's own error lives in the same
 //! band: what the tracker follows of noise, knocks and eccentricity is
 //! written into the resampled signal as phase modulation of every carrier
 //! within about one input order, so the comb does not read that band of
