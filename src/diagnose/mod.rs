@@ -327,6 +327,37 @@ fn mark_bands(mask: &mut [bool], df_hz: f64, bands_hz: &[(f64, f64)]) {
     }
 }
 
+/// Hann amplitude spectra of `channels` at `fs` (signal units), per
+/// channel of `recording` (named in the error).
+fn hann_amplitude_spectra<S: AsRef<[f64]>>(
+    recording: &Recording,
+    channels: &[S],
+    fs: f64,
+    planner: &mut SpectrumPlanner,
+) -> Result<Vec<Vec<f64>>, DiagnoseError> {
+    let opts = crate::spectrum::AmplitudeOptions {
+        window: Window::Hann,
+        fft_len: None,
+        remove_mean: true,
+    };
+    recording
+        .channels
+        .iter()
+        .zip(channels)
+        .map(|(c, x)| {
+            let mut a = Vec::new();
+            planner
+                .amplitude_into(x.as_ref(), fs, &opts, &mut a)
+                .map_err(|e| DiagnoseError::Spectrum {
+                    source_name: recording.source.clone(),
+                    channel: c.name.clone(),
+                    source: e,
+                })?;
+            Ok(a)
+        })
+        .collect()
+}
+
 /// Hann power spectra of `channels` at `fs` (signal units squared), per channel.
 fn power_spectra<S: AsRef<[f64]>>(
     channels: &[S],
@@ -642,23 +673,30 @@ pub fn diagnose_with(
     // stronger, dropped real profiles of small wobbles, which barely move
     // the lowest mesh harmonics: 1 of 4 wobble false alarms on a
     // fast-check seed set.)
+    // The Hann amplitude spectra of the recording as it was, when it is
+    // resampled: the profile check's "before" and, after it, where mains
+    // is still a line.
+    let mut original_axes = None;
     let resampled = match &profile {
         Some(p) if p.varies => {
             let r = crate::tracking::resample_channels(&signals, p, &source_name)?;
+            let axes = hann_amplitude_spectra(recording, &signals, fs, planner)?;
             let trusted = p.source == crate::tracking::ProfileSource::Tachometer || {
                 let mesh_hz: Vec<f64> = gearbox
                     .mesh_orders()
                     .iter()
                     .map(|o| o * p.mean_rpm / crate::gearbox::SECONDS_PER_MINUTE)
                     .collect();
-                let (before, after) = (
-                    power_spectra(&signals, fs, planner),
-                    power_spectra(&r, fs, planner),
-                );
+                let before: Vec<Vec<f64>> = axes
+                    .iter()
+                    .map(|a| a.iter().map(|v| v * v).collect())
+                    .collect();
+                let after = power_spectra(&r, fs, planner);
                 let df_hz = fs / n as f64;
                 let swept = (p.min_rpm / p.mean_rpm, p.max_rpm / p.mean_rpm);
                 mesh_lines_sharpened(&before, &after, df_hz, fs, &mesh_hz, swept)
             };
+            original_axes = Some(axes);
             trusted.then_some(r)
         }
         _ => None,
@@ -667,35 +705,18 @@ pub fn diagnose_with(
         (Some(p), None) if p.varies => None,
         (p, _) => p,
     };
-    // Mains is a line before the resampling and a smeared band after it:
-    // found on the recording as it was, its bands are discounted.
     // Resampled to an estimated profile: its error is phase modulation of
     // every carrier within the tracked band (`EvidenceInput::tracking_error_band_hz`).
     let resampled_to_estimate = matches!(
         (&profile, &resampled),
         (Some(p), Some(_)) if p.source == crate::tracking::ProfileSource::Estimated
     );
-    let (smeared_bands, smeared_items) = match (&profile, &resampled) {
-        (Some(p), Some(_)) => {
-            let amplitude_opts = crate::spectrum::AmplitudeOptions {
-                window: Window::Hann,
-                fft_len: None,
-                remove_mean: true,
-            };
-            let mut original_axes = Vec::with_capacity(signals.len());
-            for (c, x) in recording.channels.iter().zip(&signals) {
-                let mut a = Vec::new();
-                planner
-                    .amplitude_into(x, fs, &amplitude_opts, &mut a)
-                    .map_err(|e| DiagnoseError::Spectrum {
-                        source_name: recording.source.clone(),
-                        channel: c.name.clone(),
-                        source: e,
-                    })?;
-                original_axes.push(a);
-            }
+    // Mains is a line before the resampling and a smeared band after it:
+    // found on the recording as it was, its bands are discounted.
+    let (smeared_bands, smeared_items) = match (&profile, &resampled, &original_axes) {
+        (Some(p), Some(_), Some(axes)) => {
             let original = CombinedSpectrum::from_axes(
-                &original_axes,
+                axes,
                 fs / n as f64,
                 Window::Hann,
                 None,
