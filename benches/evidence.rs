@@ -61,6 +61,7 @@ fn bench(c: &mut Criterion) {
         discounted_hz: &[],
         discounted_bands_hz: &[],
         tracking_error_band_hz: 0.0,
+        faithful_band_hz: FS_HZ / 2.0,
     };
     let (t, d, e) = (
         TsaEvidenceOptions::default(),

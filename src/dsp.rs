@@ -378,6 +378,50 @@ impl Biquad {
     }
 }
 
+/// Band-limited interpolation of `x` onto a grid `factor` times finer
+/// (`fwd` of `x.len()` points, `inv` of `factor` times that): the line through the first and last samples is removed (so that
+/// the periodic extension the FFT assumes has no step at the wrap, whose
+/// ringing would spread over the band), the spectrum zero-padded, inverted
+/// and the line added back (exact on any grid).
+pub fn upsample_band_limited(
+    x: &[f64],
+    factor: usize,
+    fwd: &dyn realfft::RealToComplex<f64>,
+    inv: &dyn realfft::ComplexToReal<f64>,
+) -> Vec<f64> {
+    let n = x.len();
+    let k = factor;
+    let (a, b) = (x[0], x[n - 1]);
+    let slope = (b - a) / (n - 1) as f64;
+    let mut d: Vec<f64> = x
+        .iter()
+        .enumerate()
+        .map(|(i, v)| v - a - slope * i as f64)
+        .collect();
+    let mut spec = fwd.make_output_vec();
+    fwd.process(&mut d, &mut spec)
+        .expect("buffer lengths come from the plan");
+    let mut padded = inv.make_input_vec();
+    let scale = 1.0 / n as f64;
+    for (p, c) in padded.iter_mut().zip(&spec) {
+        *p = c * scale;
+    }
+    if n.is_multiple_of(2) {
+        // The Nyquist bin is the cosine at fs/2, split between +-fs/2 once
+        // the grid is finer.
+        padded[n / 2] *= 0.5;
+    }
+    padded[0].im = 0.0;
+    let mut y = inv.make_output_vec();
+    inv.process(&mut padded, &mut y)
+        .expect("buffer lengths come from the plan");
+    let step = slope / k as f64;
+    for (i, v) in y.iter_mut().enumerate() {
+        *v += a + step * i as f64;
+    }
+    y
+}
+
 /// FFT plans cached per thread. rustfft's planners keep the plans (and
 /// their twiddle tables, one `sin_cos` per point) they made, but only for
 /// as long as the planner lives: the evidence kinds and the tracker each

@@ -1288,3 +1288,64 @@ fn wobble_false_alarms_with_the_true_angle() {
         steady_fa, truth, tracked
     );
 }
+
+/// Explains the false alarms (or misses) of one row of the rates table, on
+/// the table's own seeds: for every recording whose verdict is wrong, the
+/// items with corrected p below 0.5 and their backing.
+/// `GF_ROW='healthy wobble' GF_RATES_N=200 cargo test --release --test detection_rates -- --ignored explain_rates_row --nocapture`
+#[test]
+#[ignore = "diagnostic: explains one row of the rates table"]
+fn explain_rates_row() {
+    let which = std::env::var("GF_ROW").unwrap_or_else(|_| "healthy wobble".into());
+    let n: u64 = std::env::var("GF_RATES_N")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(200);
+    let gb = gearbox();
+    let Some((i, row)) = all_rows()
+        .into_iter()
+        .enumerate()
+        .find(|(_, r)| r.name == which)
+    else {
+        panic!("no row named {which}");
+    };
+    let base = RATES_SEED + i as u64 * ROW_SEED_STRIDE;
+    for seed in base..base + n {
+        let options = row_options(&row, seed);
+        let g = generate(&gb, &options, seed);
+        let d = diagnose(
+            &g.recording,
+            &gb,
+            &DiagnoseOptions {
+                input_speed_rpm: row.speed_given.then_some(g.truth.mean_speed_rpm),
+                ..DiagnoseOptions::default()
+            },
+        )
+        .unwrap();
+        let wrong = (d.verdict == Verdict::Fault) != g.truth.fault.is_some();
+        if !wrong {
+            continue;
+        }
+        println!(
+            "seed {seed} snr {:?} speed {:.1} r/min: {}",
+            options.snr_db, g.truth.mean_speed_rpm, d.reason
+        );
+        for (e, it) in d.evidence.iter().zip(&d.fusion.items) {
+            if it.corrected_p_value < 0.5 {
+                println!(
+                    "   {:?} {} stage {:?} gear {:?}: x={:.2} p={:.2e} corrected {:.2e}",
+                    e.kind,
+                    e.shaft,
+                    e.stage_index,
+                    e.gear,
+                    e.excess_sd,
+                    e.p_value,
+                    it.corrected_p_value
+                );
+                for b in &e.backing {
+                    println!("      {b:?}");
+                }
+            }
+        }
+    }
+}

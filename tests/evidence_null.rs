@@ -1,6 +1,8 @@
 //! The nulls of the TSA and demodulation evidence on healthy recordings of
 //! the independent generator (`tests/generator/`, issue 9): every item's
-//! p-value must be uniform, with every confounder the generator has.
+//! p-value must be uniform, with every confounder the generator has. The
+//! table also lists the comb and envelope items (the fused kinds whose
+//! nulls are analytic).
 //!
 //! `GF_NULL_N=200 cargo test --release --test evidence_null -- --ignored null_table --nocapture`
 //! prints, per confounder and (kind, shaft, stage), the items' counts below
@@ -50,7 +52,7 @@ fn scenes() -> Vec<(&'static str, Confounders, SpeedProfile)> {
     ]
 }
 
-/// The TSA and demodulation items of one healthy recording (speed given
+/// The TSA, demodulation, comb and envelope items of one healthy recording (speed given
 /// as the recording's mean).
 fn items(gb: &Gearbox, c: Confounders, speed: SpeedProfile, seed: u64) -> Vec<Evidence> {
     let mut r = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
@@ -77,7 +79,10 @@ fn items(gb: &Gearbox, c: Confounders, speed: SpeedProfile, seed: u64) -> Vec<Ev
         .filter(|e| {
             matches!(
                 e.kind,
-                EvidenceKind::TsaDifference | EvidenceKind::Demodulation
+                EvidenceKind::TsaDifference
+                    | EvidenceKind::Demodulation
+                    | EvidenceKind::SidebandComb
+                    | EvidenceKind::Envelope
             )
         })
         .collect()
@@ -319,6 +324,7 @@ fn probe() {
         discounted_hz: &discounted_hz,
         discounted_bands_hz: &[],
         tracking_error_band_hz: 0.0,
+        faithful_band_hz: 256.0,
     };
     for s in &kin.shafts {
         let spec = order_spectra(&input, &s.shaft, &OrderOptions::default()).unwrap();

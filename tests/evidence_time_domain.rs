@@ -244,6 +244,7 @@ fn evaluate(scene: &Scene, seed: u64) -> Outcome {
         discounted_hz: &discounted_hz,
         discounted_bands_hz: &[],
         tracking_error_band_hz: 0.0,
+        faithful_band_hz: FS_HZ / 2.0,
     };
     let (env, discounted) = envelope_evidence(&input, &EnvelopeOptions::default());
     Outcome {

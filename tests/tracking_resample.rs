@@ -106,3 +106,54 @@ fn phase_pulse_sidebands_survive_the_resampling() {
         );
     }
 }
+
+/// Near Nyquist the resampled record holds the tone it should: a tone at
+/// 0.45 fs, resampled to a 1 % wobble's angle grid, against its exact value
+/// at the grid's instants (`cos(2 pi f u / fs)`, `u` the fractional sample
+/// positions of `grid_positions`). The cubic spline alone errs by tens of
+/// per cent there (its error grows as f^4 and depends on where between
+/// samples each point falls, so it modulates the band); read from the
+/// band-limited 4x grid (`RESAMPLE_UPSAMPLE_FACTOR`) the error is below
+/// 1 % away from the record's ends (where the FFT's periodic extension
+/// rings).
+#[test]
+fn a_tone_near_nyquist_survives_the_resampling() {
+    use gearfault::tracking::resample::grid_positions;
+    use gearfault::tracking::{ProfileSource, SpeedProfile};
+    use std::f64::consts::TAU;
+    const FS_HZ: f64 = 512.0;
+    const N: usize = 25_600;
+    let (input_hz, wobble_rel, wobble_hz) = (35.0 / 60.0, 0.01, 0.2);
+    let angle_rev: Vec<f64> = (0..N)
+        .map(|i| {
+            let t = i as f64 / FS_HZ;
+            input_hz * (t + wobble_rel * (TAU * wobble_hz * t).sin() / (TAU * wobble_hz))
+        })
+        .collect();
+    let profile = SpeedProfile {
+        source: ProfileSource::Tachometer,
+        varies: true,
+        mean_rpm: 35.0,
+        min_rpm: 35.0 * (1.0 - wobble_rel),
+        max_rpm: 35.0 * (1.0 + wobble_rel),
+        peak_to_peak_rel: 2.0 * wobble_rel,
+        harmonics_used: 0,
+        time_s: vec![],
+        speed_rpm: vec![],
+        angle_rev: angle_rev.clone(),
+        sample_rate_hz: FS_HZ,
+    };
+    let tone_hz = 0.45 * FS_HZ;
+    let x: Vec<f64> = (0..N)
+        .map(|i| (TAU * tone_hz * i as f64 / FS_HZ).cos())
+        .collect();
+    let y = resample_channels(&[x], &profile, "tone").unwrap().remove(0);
+    let u = grid_positions(&angle_rev);
+    let worst = (N / 10..N - N / 10)
+        .map(|j| (y[j] - (TAU * tone_hz * u[j] / FS_HZ).cos()).abs())
+        .fold(0.0, f64::max);
+    assert!(
+        worst < 1e-2,
+        "largest error {worst:.3e} of a unit tone at 0.45 fs"
+    );
+}

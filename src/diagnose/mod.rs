@@ -711,6 +711,14 @@ pub fn diagnose_with(
         (&profile, &resampled),
         (Some(p), Some(_)) if p.source == crate::tracking::ProfileSource::Estimated
     );
+    // Resampled: the fastest moment's Nyquist, mapped to the mean speed, is
+    // the top of what the resampled record holds (`EvidenceInput::faithful_band_hz`).
+    let faithful_band_hz = match (&profile, &resampled) {
+        (Some(p), Some(_)) if p.max_rpm > 0.0 && p.mean_rpm > 0.0 => {
+            0.5 * fs * (p.mean_rpm / p.max_rpm).min(1.0)
+        }
+        _ => 0.5 * fs,
+    };
     // Mains is a line before the resampling and a smeared band after it:
     // found on the recording as it was, its bands are discounted.
     let (smeared_bands, smeared_items) = match (&profile, &resampled, &original_axes) {
@@ -870,6 +878,7 @@ pub fn diagnose_with(
         discounted_hz: &discounts.lines_hz,
         discounted_bands_hz: &discounts.bands_hz,
         tracking_error_band_hz,
+        faithful_band_hz,
     };
     let (mut evidence, stage_modulation) = comb_evidence(&input, &specs, &options.comb);
     let mut discounted = discounts.items;

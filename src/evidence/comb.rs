@@ -35,30 +35,38 @@
 //!   shaft's third order, 0.94 input orders out, was read as a fault.
 //!
 //! Each line is read at its nearest bin of the combined Hann spectrum
-//! ([`crate::sidebands::CombinedSpectrum::z`], `Gamma(n_axes, 1)` under
-//! noise given the floor) and capped at the noise level exceeded once in
-//! [`CombOptions::line_cap_tail`]: a few strong lines that are not the
-//! fault's (a bearing or electrical tone within a bin of a comb position by
-//! chance) can add at most a few units each, while a fault spread over many
-//! lines loses almost nothing. `T = sum_i min(z_i, c)`.
+//! ([`crate::sidebands::CombinedSpectrum::z`]) and capped at the noise
+//! level exceeded once in [`CombOptions::line_cap_tail`]: a few strong
+//! lines that are not the fault's (a bearing or electrical tone within a
+//! bin of a comb position by chance) can add at most a few units each,
+//! while a fault spread over many lines loses almost nothing.
+//! `T = sum_i min(z_i, c)`.
 //!
 //! # The null
+//! Under noise, `z` of independent axes is `Gamma(n_axes, 1)`; noise that
+//! every axis sees (knocks ringing the housing, any common source) makes
+//! it heavier-tailed. Per segment of [`SEGMENT_BINS`] bins the null of `z`
+//! is `Gamma(n_eff, n_axes / n_eff)`, `n_eff` the effective number of
+//! independent axes from the axes' coherence over the nearby reference
+//! bins (`effective_axes`; 3 for independent axes, 1 for one source seen
+//! by all), and the cap is its `line_cap_tail` quantile. Measured on the
+//! independent generator's knocks (shared by the axes): false alarms 2.0 %
+//! with `Gamma(3, 1)`, 1.5 % with the coherence (N = 200).
+//!
 //! Lines at least three bins apart are independent under noise, so given
 //! the floor `T` is a sum of `K` independent capped Gamma variables with
 //! mean `K mu_c` and variance `K v_c`, where (with `Z ~ Gamma(n, 1)`, `G_n`
 //! its CDF) `mu_c = n G_{n+1}(c) + c (1 - G_n(c))` and
-//! `E min(Z, c)^2 = n (n + 1) G_{n+2}(c) + c^2 (1 - G_n(c))`.
-//! The floor is itself estimated (median of block medians over
-//! `+- half_window` bins, `m` equivalent degrees of freedom per axis,
-//! [`crate::sidebands::FLOOR_BINS_PER_DOF`]); its relative error `e_a` per
-//! axis scales every `z` read against it, and two bins `d` apart share a
-//! fraction `max(0, 1 - d / (2 half_window))` of it. To first order this
-//! adds `(mu_c / n)^2 sum_a (1/m) sum_{i,k} rho_ik` to the variance. The
-//! null is the Gamma distribution with that mean and variance
-//! ([`super::Null::Gamma`], moment-matched): exact in the noise-only limit
-//! of a known floor, and conservative in its tail for the floor term (a sum
-//! of many small shared errors is close to normal, lighter-tailed than the
-//! Gamma of the same variance).
+//! `E min(Z, c)^2 = n (n + 1) G_{n+2}(c) + c^2 (1 - G_n(c))` (scaled for
+//! the segment's shape). The floor's error is taken out by comparing each
+//! segment's lines with its reference bins (noise-only bins: no shaft
+//! harmonic near, nothing excluded), read and capped alike: the statistic
+//! is the mean capped power of the lines less that of their segments'
+//! references, its variance the lines' plus the references' mean's (Hann
+//! neighbours correlated, [`HANN_POWER_CORRELATION_LAG1`]), scaled by the
+//! references' level. The null is the Gamma matched to that mean (0),
+//! variance and skewness ([`super::Null::ShiftedGamma`]): exact in the
+//! noise-only limit of many lines.
 
 use super::{Backing, Evidence, EvidenceInput, EvidenceKind, Null};
 use crate::sidebands::MeshSpec;
@@ -175,9 +183,36 @@ struct Reference {
     /// variance of the segment's sum in units of one bin's, with the
     /// reference pairs one and two bins apart correlated as Hann bins are.
     sum_variance_units: Vec<f64>,
-    /// Mean capped power of all reference bins (the level that scales the
-    /// capped variance, 1 for a perfect floor).
+    /// Mean capped power of all reference bins over its null mean (the
+    /// level that scales the capped variance, 1 for a perfect floor).
     level: f64,
+    /// Per segment: the cap `c_s` and the variance and third central
+    /// moment of `min(z, c_s)` under that segment's null shape
+    /// ([`SegmentShape`]).
+    shape: Vec<SegmentShape>,
+}
+
+/// The null distribution of the combined normalised power `z` in one
+/// segment: `Gamma(n_eff, n_axes / n_eff)` (mean `n_axes`), with `n_eff`
+/// the effective number of independent axes ([`effective_axes`]).
+#[derive(Debug, Clone, Copy)]
+struct SegmentShape {
+    /// Cap of a line's `z`.
+    cap: f64,
+    /// Mean, variance and third central moment of `min(z, cap)`.
+    moments: (f64, f64, f64),
+}
+
+impl SegmentShape {
+    fn new(n_axes: f64, n_eff: f64, tail: f64) -> Self {
+        let scale = n_axes / n_eff;
+        let unit_cap = line_cap(n_eff, tail);
+        let (e1, v, k3) = capped_gamma_moments3(n_eff, unit_cap);
+        Self {
+            cap: unit_cap * scale,
+            moments: (e1 * scale, v * scale * scale, k3 * scale.powi(3)),
+        }
+    }
 }
 
 /// Bins per segment of the reference comparison: small enough that the
@@ -205,8 +240,6 @@ fn comb_vs_reference(
     spec: &crate::sidebands::CombinedSpectrum,
     lines: &[CombLine],
     weight: impl Fn(&CombLine) -> f64,
-    cap: f64,
-    (v_c, k3_c): (f64, f64),
     reference: &Reference,
 ) -> Option<(f64, Null, f64, usize)> {
     let n_seg = reference.count.len();
@@ -222,7 +255,7 @@ fn comb_vs_reference(
             continue;
         }
         let s = l.bin / SEGMENT_BINS;
-        wx[s] += w * spec.z[l.bin].min(cap);
+        wx[s] += w * spec.z[l.bin].min(reference.shape[s].cap);
         w1[s] += w;
         w2[s] += w * w;
         w3[s] += w * w * w;
@@ -236,9 +269,10 @@ fn comb_vs_reference(
             continue;
         }
         let rf = r as f64;
+        let (_, v_s, k3_s) = reference.shape[s].moments;
         diff += wx[s] - w1[s] * reference.sum[s] / rf;
-        var += w2[s] + w1[s] * w1[s] * reference.sum_variance_units[s] / (rf * rf);
-        cube += w3[s];
+        var += v_s * (w2[s] + w1[s] * w1[s] * reference.sum_variance_units[s] / (rf * rf));
+        cube += k3_s * w3[s];
         w_total += w1[s];
         used += count[s];
     }
@@ -247,7 +281,7 @@ fn comb_vs_reference(
     }
     let statistic = diff / w_total;
     let level = reference.level;
-    let sd = (v_c * level * level * var).sqrt() / w_total;
+    let sd = (level * level * var).sqrt() / w_total;
     if !sd.is_finite() || sd <= 0.0 {
         return None;
     }
@@ -256,7 +290,7 @@ fn comb_vs_reference(
     // effective lines (a carrier weighting concentrated on one harmonic) a
     // normal tail is too light, so the null is the Gamma matched to the
     // mean (0), variance and skewness.
-    let third = k3_c * level.powi(3) * cube / w_total.powi(3);
+    let third = level.powi(3) * cube / w_total.powi(3);
     let skew = third / sd.powi(3);
     let null = if skew > MIN_SKEWNESS {
         let shape = 4.0 / (skew * skew);
@@ -287,7 +321,7 @@ pub fn comb_evidence(
     if n_bins < 8 || df <= 0.0 {
         return (Vec::new(), Vec::new());
     }
-    let nyquist_hz = (n_bins - 1) as f64 * df;
+    let nyquist_hz = ((n_bins - 1) as f64 * df).min(input.faithful_band_hz);
     let kin = input.kinematics;
     let mesh_hz: Vec<f64> = specs.iter().map(|s| s.expected_hz).collect();
     // First-order sideband positions of every shaft at every mesh harmonic.
@@ -313,6 +347,9 @@ pub fn comb_evidence(
         }
     };
     let mut excluded = vec![false; n_bins];
+    // Nothing above the faithful band is read, neither line nor reference.
+    let faithful_bin = ((nyquist_hz / df).floor().max(0.0) as usize).min(n_bins);
+    excluded[faithful_bin..].iter_mut().for_each(|e| *e = true);
     mark(
         &mut excluded,
         &mut mesh_hz.iter().copied(),
@@ -353,9 +390,6 @@ pub fn comb_evidence(
         );
     }
     let n_axes = spec.n_axes.max(1) as f64;
-    let cap = line_cap(n_axes, opts.line_cap_tail);
-    let (mu_c, v_c, k3_c) = capped_gamma_moments3(n_axes, cap);
-    let moments = (v_c, k3_c);
 
     // Reference bins: nothing excluded and no harmonic of any shaft within
     // the synchronous tolerance, from the lowest comb line up.
@@ -371,24 +405,30 @@ pub fn comb_evidence(
         }
     }
     let n_seg = n_bins.div_ceil(SEGMENT_BINS);
+    let n_eff = effective_axes(input, &synchronous, n_seg);
     let mut reference = Reference {
         sum: vec![0.0; n_seg],
         count: vec![0; n_seg],
         sum_variance_units: vec![0.0; n_seg],
         level: 1.0,
+        shape: n_eff
+            .iter()
+            .map(|&e| SegmentShape::new(n_axes, e, opts.line_cap_tail))
+            .collect(),
     };
-    let (mut ref_total, mut ref_n) = (0.0, 0usize);
+    let (mut ref_total, mut ref_mean_total) = (0.0, 0.0);
     for (b, &sync) in synchronous.iter().enumerate().skip(1) {
         if !sync {
-            let v = spec.z[b].min(cap);
+            let shape = &reference.shape[b / SEGMENT_BINS];
+            let v = spec.z[b].min(shape.cap);
             reference.sum[b / SEGMENT_BINS] += v;
             reference.count[b / SEGMENT_BINS] += 1;
             ref_total += v;
-            ref_n += 1;
+            ref_mean_total += shape.moments.0;
         }
     }
-    if ref_n > 0 {
-        reference.level = ref_total / ref_n as f64 / mu_c;
+    if ref_mean_total > 0.0 {
+        reference.level = ref_total / ref_mean_total;
     }
     for (b, &sync) in synchronous.iter().enumerate().skip(1) {
         if sync {
@@ -502,7 +542,7 @@ pub fn comb_evidence(
             continue;
         }
         let Some((statistic, null, excess, used)) =
-            comb_vs_reference(spec, &lines, |_| 1.0, cap, moments, &reference)
+            comb_vs_reference(spec, &lines, |_| 1.0, &reference)
         else {
             continue;
         };
@@ -554,8 +594,7 @@ pub fn comb_evidence(
                 continue;
             }
             let near_excess =
-                comb_vs_reference(spec, &near_lines, |_| 1.0, cap, moments, &reference)
-                    .map_or(0.0, |r| r.2);
+                comb_vs_reference(spec, &near_lines, |_| 1.0, &reference).map_or(0.0, |r| r.2);
             // Carrier-weighted comb of this stage: each line weighted by
             // its mesh harmonic's power over the floor minus one, the
             // expected excess of an amplitude or phase modulation of this
@@ -576,7 +615,7 @@ pub fn comb_evidence(
                     })
             };
             if let Some((statistic, null, excess, used)) =
-                comb_vs_reference(spec, &staged, carrier_excess, cap, moments, &reference)
+                comb_vs_reference(spec, &staged, carrier_excess, &reference)
             {
                 evidence.push(Evidence::new(
                     EvidenceKind::SidebandComb,
@@ -620,6 +659,117 @@ pub fn comb_evidence(
         }
     }
     (evidence, modulation)
+}
+
+/// Segments on each side of a segment whose reference bins estimate its
+/// cross-axis coherence: three segments (7.7 Hz at the bench's 0.02 Hz
+/// bins) hold about a hundred reference bins, enough for the squared
+/// coherence of independent axes to read about 0.01.
+pub const COHERENCE_NEIGHBOUR_SEGMENTS: usize = 1;
+
+/// Per segment, the effective number of independent axes of the combined
+/// normalised power `z = sum_a |X_a|^2 / f_a` under the noise of the
+/// reference bins near it.
+///
+/// `z` is Gamma(n_axes, 1) only when the axes' noise is independent. A
+/// source seen by every axis (a knock rings the housing, and every axis
+/// sees it; machine noise is mostly such sources) makes the normalised
+/// axis spectra `y_a = X_a / sqrt(f_a)` coherent, with coherence matrix
+/// `R`; `z = y^H y` is then a sum of exponentials weighted by the
+/// eigenvalues of `R`, whose Satterthwaite match is
+/// `Gamma(n_eff, n_axes / n_eff)`, `n_eff = (tr R)^2 / tr R^2
+/// = n^2 / (n + sum_{a != b} |gamma_ab|^2)`: 3 for three independent axes,
+/// 1 for one source seen by all, whose `z` is three times an exponential
+/// and exceeds the independent axes' 1e-3 cap 24 times as often.
+///
+/// `|gamma_ab|^2` is estimated from the axes' Hann spectra over the
+/// reference bins of the segment and its [`COHERENCE_NEIGHBOUR_SEGMENTS`]
+/// neighbours, less its bias `1 / N` for `N` effectively independent bins
+/// (adjacent Hann bins count as `1 + 2 (4/9)` together). One axis, or too
+/// few reference bins, gives `n_axes`.
+fn effective_axes(input: &EvidenceInput, reference_mask: &[bool], n_seg: usize) -> Vec<f64> {
+    let n_axes = input.channels.len();
+    let full = vec![input.spectrum.n_axes.max(1) as f64; n_seg];
+    if n_axes < 2 || n_axes != input.spectrum.n_axes {
+        return full;
+    }
+    let n = input.channels.iter().map(|c| c.len()).min().unwrap_or(0);
+    let n_bins = reference_mask.len();
+    if n / 2 + 1 != n_bins || n < 16 {
+        return full;
+    }
+    // The axes' Hann spectra (periodic Hann, mean removed, as the combined
+    // spectrum's).
+    let mut planner = crate::dsp::plans::RealPlans;
+    let fwd = planner.plan_fft_forward(n);
+    let mut buf = vec![0.0; n];
+    let spectra: Vec<Vec<rustfft::num_complex::Complex<f64>>> = input
+        .channels
+        .iter()
+        .map(|ch| {
+            let mean = ch[..n].iter().sum::<f64>() / n as f64;
+            for (i, (b, x)) in buf.iter_mut().zip(&ch[..n]).enumerate() {
+                let w = 0.5 - 0.5 * (2.0 * std::f64::consts::PI * i as f64 / n as f64).cos();
+                *b = (x - mean) * w;
+            }
+            let mut out = fwd.make_output_vec();
+            fwd.process(&mut buf, &mut out)
+                .expect("buffer lengths come from the plan");
+            out
+        })
+        .collect();
+    // Per segment: sums of |X_a|^2 and X_a conj(X_b) over its reference
+    // bins, and the bins' count and correlated-pair count.
+    let pairs: Vec<(usize, usize)> = (0..n_axes)
+        .flat_map(|a| (a + 1..n_axes).map(move |b| (a, b)))
+        .collect();
+    let mut power = vec![vec![0.0; n_axes]; n_seg];
+    let mut cross = vec![vec![rustfft::num_complex::Complex::<f64>::default(); pairs.len()]; n_seg];
+    let mut units = vec![0.0; n_seg];
+    let mut count = vec![0usize; n_seg];
+    for b in 1..n_bins {
+        if reference_mask[b] {
+            continue;
+        }
+        let s = b / SEGMENT_BINS;
+        for a in 0..n_axes {
+            power[s][a] += spectra[a][b].norm_sqr();
+        }
+        for (p, &(a, c)) in pairs.iter().enumerate() {
+            cross[s][p] += spectra[a][b] * spectra[c][b].conj();
+        }
+        count[s] += 1;
+        units[s] += 1.0;
+        if b + 1 < n_bins && !reference_mask[b + 1] {
+            units[s] += 2.0 * HANN_POWER_CORRELATION_LAG1;
+        }
+    }
+    let na = n_axes as f64;
+    (0..n_seg)
+        .map(|s| {
+            let lo = s.saturating_sub(COHERENCE_NEIGHBOUR_SEGMENTS);
+            let hi = (s + COHERENCE_NEIGHBOUR_SEGMENTS).min(n_seg - 1);
+            let bins: usize = count[lo..=hi].iter().sum();
+            let u: f64 = units[lo..=hi].iter().sum();
+            if bins < MIN_SEGMENT_REFERENCE_BINS || u <= 0.0 {
+                return na;
+            }
+            // Effectively independent bins.
+            let n_ind = (bins * bins) as f64 / u;
+            let mut off = 0.0;
+            for (p, &(a, c)) in pairs.iter().enumerate() {
+                let pa: f64 = power[lo..=hi].iter().map(|v| v[a]).sum();
+                let pc: f64 = power[lo..=hi].iter().map(|v| v[c]).sum();
+                let x: rustfft::num_complex::Complex<f64> =
+                    cross[lo..=hi].iter().map(|v| v[p]).sum();
+                if pa > 0.0 && pc > 0.0 {
+                    let g2 = x.norm_sqr() / (pa * pc);
+                    off += 2.0 * ((g2 - 1.0 / n_ind) / (1.0 - 1.0 / n_ind)).max(0.0);
+                }
+            }
+            (na * na / (na + off)).clamp(1.0, na)
+        })
+        .collect()
 }
 
 /// Largest modelled leakage, as a fraction of the noise floor, in a bin that
@@ -692,6 +842,103 @@ mod tests {
         // Gamma(3, 1): third central moment 2 n = 6.
         assert!((k3 - 6.0).abs() < 1e-6);
         assert!((m - 3.0).abs() < 1e-9 && (v - 3.0).abs() < 1e-6);
+    }
+
+    /// Comb p-values of the shaft items (stage `None`) on pure noise made
+    /// of one source seen by every axis (weights 1, 0.7, 0.5) plus
+    /// independent noise of `indep_sd`, 50 s at 512 Hz, bench at 35 r/min.
+    fn comb_p_values_on_noise(seeds: std::ops::Range<u64>, indep_sd: f64) -> Vec<f64> {
+        use crate::sidebands::{mesh_specs, CombinedSpectrum};
+        use crate::spectrum::{AmplitudeOptions, SpectrumPlanner, Window};
+        use rand::SeedableRng;
+        use rand_distr::{Distribution, StandardNormal};
+        const FS_HZ: f64 = 512.0;
+        const N: usize = 25_600;
+        let gearbox = crate::gearbox::Gearbox::seed_bench();
+        let kin = gearbox.kinematics(35.0).unwrap();
+        let specs = mesh_specs(
+            &kin,
+            FS_HZ / 2.0,
+            crate::sidebands::SidebandOptions::default().max_harmonics,
+        );
+        let mut planner = SpectrumPlanner::new();
+        let aopts = AmplitudeOptions {
+            window: Window::Hann,
+            fft_len: None,
+            remove_mean: true,
+        };
+        let mut out = Vec::new();
+        for seed in seeds {
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+            let common: Vec<f64> = (0..N).map(|_| StandardNormal.sample(&mut rng)).collect();
+            let channels: Vec<Vec<f64>> = [1.0, 0.7, 0.5]
+                .iter()
+                .map(|w| {
+                    common
+                        .iter()
+                        .map(|c| {
+                            let e: f64 = StandardNormal.sample(&mut rng);
+                            w * c + indep_sd * e
+                        })
+                        .collect()
+                })
+                .collect();
+            let axes: Vec<Vec<f64>> = channels
+                .iter()
+                .map(|c| {
+                    let mut a = Vec::new();
+                    planner.amplitude_into(c, FS_HZ, &aopts, &mut a).unwrap();
+                    a
+                })
+                .collect();
+            let spec =
+                CombinedSpectrum::from_axes(&axes, FS_HZ / N as f64, Window::Hann, None, 256, &[]);
+            let refs: Vec<&[f64]> = channels.iter().map(|c| c.as_slice()).collect();
+            let input = EvidenceInput {
+                channels: &refs,
+                sample_rate_hz: FS_HZ,
+                kinematics: &kin,
+                gearbox: &gearbox,
+                spectrum: &spec,
+                discounted_hz: &[],
+                discounted_bands_hz: &[],
+                tracking_error_band_hz: 0.0,
+                faithful_band_hz: FS_HZ / 2.0,
+            };
+            let (items, _) = comb_evidence(&input, &specs, &CombOptions::default());
+            out.extend(
+                items
+                    .iter()
+                    .filter(|e| e.stage_index.is_none())
+                    .map(|e| e.p_value),
+            );
+        }
+        out
+    }
+
+    #[test]
+    fn comb_null_holds_for_noise_every_axis_sees() {
+        // Under Gamma(3, 1) for z, noise common to the axes (z three times
+        // an exponential) gave 11 of these 60 p-values below 0.05 and 4
+        // below 0.01 (down to 8.6e-5); the coherence-matched null must
+        // give a uniform tail.
+        let p = comb_p_values_on_noise(0..20, 0.1);
+        assert_eq!(p.len(), 60, "one comb per shaft and recording");
+        let below = |a: f64| p.iter().filter(|&&x| x < a).count();
+        // Uniform p: P(count >= 9 | 60, 0.05) = 2.4e-2 and P(count >= 4 | 60, 0.01) = 2.3e-3.
+        assert!(below(0.05) <= 8, "{} of 60 below 0.05: {p:?}", below(0.05));
+        assert!(below(0.01) <= 3, "{} of 60 below 0.01: {p:?}", below(0.01));
+    }
+
+    #[test]
+    fn comb_null_keeps_its_power_with_independent_axes() {
+        // Independent axes: n_eff stays near 3, so the p-values are those
+        // of Gamma(3, 1) (uniform), not inflated towards 1 by a needless
+        // heavier null: their mean stays near 1/2.
+        let p = comb_p_values_on_noise(100..120, 1.0e3);
+        let mean = p.iter().sum::<f64>() / p.len() as f64;
+        // 60 uniform p-values: mean 0.5, sd 0.037.
+        assert!((mean - 0.5).abs() < 0.12, "mean p {mean}: {p:?}");
     }
 
     #[test]

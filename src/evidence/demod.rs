@@ -34,10 +34,21 @@
 //! `n = R - 1` independent circular complex Gaussian `z_j` with the
 //! observed one's variance (Gaussian noise of any spectrum and any
 //! correlation between axes); the real and imaginary parts of a circular
-//! variable are independent halves of its power, so `u ~ F(1, 2n)`
-//! exactly (the weights depend on the carriers and on the surrogates'
-//! power pooled over all angles only). A knock adds the same magnitude to
-//! every offset, so it bounds `u` by about 2. The item's p-value is the
+//! variable are independent halves of its power, so against the angle's
+//! own surrogates `u ~ F(1, 2n)` exactly. With the 9-12 revolutions of the
+//! bench's slower shafts that denominator is noisy (F(1, 16) needs 2.4
+//! times chi-square(1)'s value for p = 1e-6), so it is pooled: for
+//! stationary noise the combination's variance is the same at every angle,
+//! `sum_d s_d`, with `s_d` the power of its baseband order `d` (orders are
+//! independent bins), and the surrogates' mean of `|z_j|^2` over all angles
+//! and offsets estimates it with Satterthwaite's
+//! `nu = 2 n (sum_d s_d)^2 / sum_d s_d^2` degrees of freedom (`s_d` from
+//! the surrogates; for a band of `D` orders of equal noise `nu = 2 n D`).
+//! The statistic divides by the larger of the pooled and the angle's own
+//! estimate and is read against `F(1, nu)`: never larger than the pooled
+//! statistic, whose null that is, so the p-value is conservative. A knock
+//! adds the same magnitude to every offset at its angle, so the angle's
+//! own estimate bounds `u` there by about 2. The item's p-value is the
 //! smallest over the `G` angles and both modulations, Bonferroni-corrected
 //! by `2 G` (valid under any dependence); stored as `-ln p` against
 //! `Exp(1)`.
@@ -133,8 +144,9 @@ pub fn demod_items(
         let g = z.next_power_of_two();
         let ifft = planner.plan_fft_inverse(g);
         let mut scratch = vec![Complex::default(); ifft.get_inplace_scratch_len()];
-        let mut buf = vec![Complex::<f64>::default(); g];
-        // Matched combinations per (modulation, offset), G points each.
+        // Per (modulation, offset): the matched combination's coefficient
+        // at each baseband order d (index d mod G), summed over axes and
+        // harmonics; its inverse transform is the combination at G angles.
         let mut matched = vec![vec![Complex::<f64>::default(); g]; 2 * revs];
         let mut bands = Vec::new();
         let mut h = 1;
@@ -180,15 +192,11 @@ pub fn demod_items(
                 let w_am = carrier.conj() / var;
                 let w_pm = w_am * hf;
                 for j in 0..revs {
-                    buf.iter_mut().for_each(|v| *v = Complex::default());
                     for &k in &orders {
                         let d = (k as isize - c as isize).rem_euclid(g as isize) as usize;
-                        buf[d] = spec.bin(a, k, j);
-                    }
-                    ifft.process_with_scratch(&mut buf, &mut scratch);
-                    for (t, v) in buf.iter().enumerate() {
-                        matched[2 * j][t] += w_am * v;
-                        matched[2 * j + 1][t] += w_pm * v;
+                        let x = spec.bin(a, k, j);
+                        matched[2 * j][d] += w_am * x;
+                        matched[2 * j + 1][d] += w_pm * x;
                     }
                 }
             }
@@ -199,17 +207,44 @@ pub fn demod_items(
         if bands.is_empty() {
             continue;
         }
+        // The pooled null variance of each combination (one angle) and its
+        // Satterthwaite degrees of freedom, from the surrogate offsets'
+        // per-order powers (module docs).
+        let pooled: [(f64, f64); 2] = std::array::from_fn(|m| {
+            let mut per_order = vec![0.0; g];
+            for j in 1..revs {
+                for (acc, v) in per_order.iter_mut().zip(&matched[2 * j + m]) {
+                    *acc += v.norm_sqr() / n as f64;
+                }
+            }
+            let total: f64 = per_order.iter().sum();
+            let squares: f64 = per_order.iter().map(|s| s * s).sum();
+            let dof = if squares > 0.0 {
+                2.0 * n as f64 * total * total / squares
+            } else {
+                0.0
+            };
+            (total, dof)
+        });
+        for row in matched.iter_mut() {
+            ifft.process_with_scratch(row, &mut scratch);
+        }
         // At every angle: the amplitude-matched combination's real part
-        // and the phase-matched one's imaginary part, each F(1, 2n).
-        let dist = FisherSnedecor::new(1.0, 2.0 * n as f64).expect("positive dof");
+        // and the phase-matched one's imaginary part, over the larger of
+        // the angle's own surrogate power and the pooled one, against
+        // F(1, dof) of the pooled estimate (conservative: module docs).
         let mut best = (1.0_f64, 0usize, 0usize);
-        for m in 0..2 {
+        for (m, &(pooled_var, dof)) in pooled.iter().enumerate() {
+            let Ok(dist) = FisherSnedecor::new(1.0, dof.max(2.0 * n as f64)) else {
+                continue;
+            };
             #[allow(clippy::needless_range_loop)] // t indexes every offset's row
             for t in 0..g {
-                let den: f64 = (1..revs)
+                let local: f64 = (1..revs)
                     .map(|j| matched[2 * j + m][t].norm_sqr())
                     .sum::<f64>()
                     / n as f64;
+                let den = local.max(pooled_var);
                 if den <= 0.0 {
                     continue;
                 }

@@ -176,6 +176,10 @@ pub fn envelope_evidence(
     let mut keep = vec![true; nb];
     keep[..low_bin].iter_mut().for_each(|k| *k = false);
     keep[nb - 1] = false;
+    if input.faithful_band_hz < fs / 2.0 {
+        let top = ((input.faithful_band_hz / df).floor().max(0.0) as usize).min(nb);
+        keep[top..].iter_mut().for_each(|k| *k = false);
+    }
     for f in known_lines_hz(input) {
         let b = (f / df).round() as isize;
         if b < 0 || b as usize >= nb {
@@ -275,6 +279,14 @@ pub fn envelope_evidence(
     }
     let mean_e = env.iter().sum::<f64>() / len as f64;
     env.iter_mut().for_each(|e| *e -= mean_e);
+    // Hann window: a strong envelope line that is not a shaft harmonic (a
+    // speed fluctuation's amplitude modulation, a bearing's impacts) leaks
+    // d bins away with power ~ 1 / (pi d)^2 under the rectangular window,
+    // enough to light shaft harmonics several bins off; Hann's leakage
+    // falls as 1 / d^6 (and its scalloping loss is 1.4 dB, not 3.9).
+    for (i, e) in env.iter_mut().enumerate() {
+        *e *= 0.5 - 0.5 * (2.0 * std::f64::consts::PI * i as f64 / len as f64).cos();
+    }
     let efwd = planner.plan_fft_forward(len);
     let mut ses_c = efwd.make_output_vec();
     efwd.process(&mut env, &mut ses_c)

@@ -307,4 +307,14 @@ pub struct EvidenceInput<'a> {
     /// the signal as phase modulation of every carrier); 0 when the speed
     /// was constant, given or measured by a tachometer. Line tests skip it.
     pub tracking_error_band_hz: f64,
+    /// Highest frequency, Hz, that `channels` hold faithfully: the sample
+    /// rate's Nyquist, or, when they were resampled to a varying speed,
+    /// the Nyquist of the fastest moment mapped to the mean speed
+    /// (`fs / 2 x mean / max`). Above it the resampled record is empty
+    /// while the shaft turns fast and full while it turns slowly (and the
+    /// interpolation's error grows there), so its amplitude follows the
+    /// speed: measured on the independent generator with a 30-40 r/min
+    /// ramp, the envelope chose 248-256 Hz and read that modulation at
+    /// shaft rates. Tests read nothing above it.
+    pub faithful_band_hz: f64,
 }

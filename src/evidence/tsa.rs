@@ -332,56 +332,13 @@ impl Upsampled {
         let channels = input
             .channels
             .iter()
-            .map(|c| upsample(&c[..n], &*fwd, &*inv))
+            .map(|c| crate::dsp::upsample_band_limited(&c[..n], UPSAMPLE_FACTOR, &*fwd, &*inv))
             .collect();
         Some(Self {
             samples: n,
             channels,
         })
     }
-}
-
-/// Band-limited interpolation of `x` onto a grid [`UPSAMPLE_FACTOR`] times
-/// finer: the line through the first and last samples is removed (so that
-/// the periodic extension the FFT assumes has no step at the wrap, whose
-/// ringing would spread over the band), the spectrum zero-padded, inverted
-/// and the line added back (exact on any grid).
-fn upsample(
-    x: &[f64],
-    fwd: &dyn realfft::RealToComplex<f64>,
-    inv: &dyn realfft::ComplexToReal<f64>,
-) -> Vec<f64> {
-    let n = x.len();
-    let k = UPSAMPLE_FACTOR;
-    let (a, b) = (x[0], x[n - 1]);
-    let slope = (b - a) / (n - 1) as f64;
-    let mut d: Vec<f64> = x
-        .iter()
-        .enumerate()
-        .map(|(i, v)| v - a - slope * i as f64)
-        .collect();
-    let mut spec = fwd.make_output_vec();
-    fwd.process(&mut d, &mut spec)
-        .expect("buffer lengths come from the plan");
-    let mut padded = inv.make_input_vec();
-    let scale = 1.0 / n as f64;
-    for (p, c) in padded.iter_mut().zip(&spec) {
-        *p = c * scale;
-    }
-    if n.is_multiple_of(2) {
-        // The Nyquist bin is the cosine at fs/2, split between +-fs/2 once
-        // the grid is finer.
-        padded[n / 2] *= 0.5;
-    }
-    padded[0].im = 0.0;
-    let mut y = inv.make_output_vec();
-    inv.process(&mut padded, &mut y)
-        .expect("buffer lengths come from the plan");
-    let step = slope / k as f64;
-    for (i, v) in y.iter_mut().enumerate() {
-        *v += a + step * i as f64;
-    }
-    y
 }
 
 /// [`order_spectra`] from channels already upsampled ([`Upsampled::new`]
@@ -412,7 +369,7 @@ pub fn order_spectra_from(
     let m = smooth_at_least(s.ceil() as usize);
     let len = r * m;
     let step = s / m as f64;
-    let nyquist_order = 0.5 * s;
+    let nyquist_order = (0.5 * s).min(input.faithful_band_hz / fr);
     let max_order = m / 2;
 
     // Classify whole orders: regular (synchronous known lines, subtracted)
@@ -829,7 +786,7 @@ mod tests {
         let mut planner = crate::dsp::plans::RealPlans;
         let fwd = planner.plan_fft_forward(n);
         let inv = planner.plan_fft_inverse(n * UPSAMPLE_FACTOR);
-        let y = upsample(&x, &*fwd, &*inv);
+        let y = crate::dsp::upsample_band_limited(&x, UPSAMPLE_FACTOR, &*fwd, &*inv);
         let k = UPSAMPLE_FACTOR as f64;
         let (mut fine, mut cubic_fine, mut cubic_direct) = (0.0f64, 0.0f64, 0.0f64);
         for i in n / 4..3 * n / 4 {

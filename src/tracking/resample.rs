@@ -7,13 +7,26 @@
 //! profile's mean (total angle over duration). The instant of each grid
 //! angle is the linear inversion of the per-sample angle (the angle is
 //! smooth at the sample scale: exact for a constant speed), and each
-//! channel is interpolated there with the cubic B-spline of
-//! [`crate::indicators`] (its accuracy: that module's docs; 1.3e-5 of the
-//! amplitude at fs/35).
+//! channel, interpolated band-limited onto a grid
+//! [`RESAMPLE_UPSAMPLE_FACTOR`] times finer, is read there with the cubic
+//! B-spline of [`crate::indicators`] (its accuracy: that module's docs;
+//! 1.3e-5 of the amplitude at fs/35 of the finer grid).
 
 use super::{SpeedProfile, TrackingError};
 use crate::indicators::CubicSpline;
 use crate::recording::{Channel, Recording};
+
+/// The channels are interpolated band-limited onto a grid this many times
+/// finer before the cubic spline reads them. The spline alone is accurate
+/// at low frequencies (1.3e-5 of the amplitude at fs/35) but its error
+/// grows as f^4, to a few per cent at fs/4 and order one near Nyquist, and
+/// it depends on where between samples a point falls: as the grid slips
+/// against the samples it modulates the upper band's amplitude. Measured
+/// on the independent generator with a 1 % wobble, the envelope chose
+/// 232-256 Hz and read those modulation lines (14-17 dB) at shaft rates in
+/// four of seven false alarms. Four times finer, the spline's error at
+/// 0.9 x Nyquist is 3e-3 (the f^4 law from fs/35), below any envelope line.
+pub const RESAMPLE_UPSAMPLE_FACTOR: usize = 4;
 
 /// Fractional sample positions where `angle_rev` (increasing) reaches the
 /// uniform grid of `angle_rev.len()` points over its span.
@@ -62,12 +75,30 @@ pub fn resample_channels<S: AsRef<[f64]>>(
         });
     }
     let positions = grid_positions(&profile.angle_rev);
+    if n < 8
+        || channels
+            .iter()
+            .any(|c| c.as_ref().iter().any(|v| !v.is_finite()))
+    {
+        return Ok(channels
+            .iter()
+            .map(|c| {
+                let spline = CubicSpline::new(c.as_ref());
+                positions.iter().map(|&u| spline.eval(u)).collect()
+            })
+            .collect());
+    }
+    let k = RESAMPLE_UPSAMPLE_FACTOR;
+    let mut planner = crate::dsp::plans::RealPlans;
+    let fwd = planner.plan_fft_forward(n);
+    let inv = planner.plan_fft_inverse(n * k);
     Ok(channels
         .iter()
         .map(|c| {
-            let spline = CubicSpline::new(c.as_ref());
+            let fine = crate::dsp::upsample_band_limited(c.as_ref(), k, &*fwd, &*inv);
+            let spline = CubicSpline::new(&fine);
             let mut out = Vec::with_capacity(n);
-            out.extend(positions.iter().map(|&u| spline.eval(u)));
+            out.extend(positions.iter().map(|&u| spline.eval(u * k as f64)));
             out
         })
         .collect())
