@@ -234,6 +234,7 @@ pub fn demod_items(
         // the angle's own surrogate power and the pooled one, against
         // F(1, dof) of the pooled estimate (conservative: module docs).
         let mut best = (1.0_f64, 0usize, 0usize);
+        let mut best_u = 0.0_f64;
         for (m, &(pooled_var, dof)) in pooled.iter().enumerate() {
             let Ok(dist) = FisherSnedecor::new(1.0, dof.max(2.0 * n as f64)) else {
                 continue;
@@ -250,9 +251,11 @@ pub fn demod_items(
                 }
                 let v = matched[m][t];
                 let part = if m == 0 { v.re } else { v.im };
-                let p = dist.sf(2.0 * part * part / den);
-                if p < best.0 {
+                let u = 2.0 * part * part / den;
+                let p = dist.sf(u);
+                if p < best.0 || (p == best.0 && u > best_u) {
                     best = (p, m, t);
+                    best_u = u;
                 }
             }
         }
@@ -291,7 +294,7 @@ pub fn demod_items(
                 value: tests as f64,
             },
         ];
-        out.push(item_from_p(
+        let mut item = item_from_p(
             EvidenceKind::Demodulation,
             &spec.shaft,
             Some(stage),
@@ -299,7 +302,14 @@ pub fn demod_items(
             "-ln p of the peak mesh-band modulation (matched over axes and harmonics, against incommensurate averages)",
             p,
             backing,
-        ));
+        );
+        // The excess is the matched modulation's amplitude at its peak in
+        // null sd (`sqrt(u)`, u ~ F(1, nu) ~ chi-square(1)), not the normal
+        // quantile of p: that saturates where p underflows (about 37 sd),
+        // so every strong fault tied the two stages of a shared shaft,
+        // whose naming compares these excesses (`fuse`).
+        item.excess_sd = best_u.sqrt();
+        out.push(item);
     }
     out
 }

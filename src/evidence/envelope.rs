@@ -16,7 +16,9 @@
 //!    mesh harmonics, which are shaft harmonics (docs/decision-rule.md
 //!    section 3 has the measurement). What is
 //!    left is the random part plus the fault's sideband and impact combs,
-//!    which are not known lines.
+//!    which are not known lines. Each axis' spectrum is then pre-whitened
+//!    (divided by the square root of its smooth floor, [`WHITENING_BLOCK_BINS`]),
+//!    so that the band's squared envelope is flat under noise of any colour.
 //! 2. **Band**: a kurtogram (Antoni 2007) on a dyadic tree with
 //!    half-shifted bands, [`KURTOGRAM_LEVELS`] levels (bands of `fs/4` down
 //!    to `fs/64`): the band whose axis-combined squared envelope has the
@@ -224,6 +226,15 @@ pub fn envelope_evidence(
             }
         }
     }
+
+    // Pre-whitening of the random part: each axis' spectrum divided by the
+    // square root of its smooth floor, so that the band's squared envelope
+    // has a flat spectrum whatever the noise's colour (with a 1/f floor,
+    // a band's squared-envelope spectrum rises towards zero frequency and
+    // a local median under-reads it at the lowest shaft harmonics:
+    // measured on the independent generator's pink noise, two of five
+    // false alarms were envelope items led by lines at 0.66-1.32 Hz).
+    whiten(&mut spectra, WHITENING_BLOCK_BINS);
 
     // 2. Kurtogram.
     let mut cplan = crate::dsp::plans::ComplexPlans;
@@ -501,6 +512,49 @@ fn band_kurtosis(
 
 /// Mean noise power at bin `b` of a complex spectrum: the median power of
 /// its block of `block` bins over `ln 2`.
+/// Bins per block of the whitening floor: 64 bins (1.3 Hz on the bench's
+/// record) hold a median good to about 15 % and follow a resonance whose
+/// half-power width (2 zeta f, 6 Hz for zeta = 0.02 at 150 Hz) spans
+/// several blocks.
+pub const WHITENING_BLOCK_BINS: usize = 64;
+
+/// Divides every bin of each spectrum by the square root of its floor: the
+/// median power of non-overlapping blocks of `block` bins (over `ln 2`,
+/// the exponential's median), interpolated linearly between the blocks'
+/// centres.
+fn whiten(spectra: &mut [Vec<Complex<f64>>], block: usize) {
+    for s in spectra.iter_mut() {
+        let n = s.len();
+        if n < 2 * block {
+            continue;
+        }
+        let blocks = n / block;
+        let mut scratch = Vec::with_capacity(block);
+        let floors: Vec<f64> = (0..blocks)
+            .map(|k| {
+                scratch.clear();
+                scratch.extend(s[k * block..(k + 1) * block].iter().map(|c| c.norm_sqr()));
+                crate::dsp::upper_median(&mut scratch) / std::f64::consts::LN_2
+            })
+            .collect();
+        let centre = |k: usize| k as f64 * block as f64 + 0.5 * block as f64;
+        for (b, v) in s.iter_mut().enumerate() {
+            let x = (b as f64 - 0.5 * block as f64) / block as f64;
+            let k = (x.floor().max(0.0) as usize).min(blocks - 1);
+            let k1 = (k + 1).min(blocks - 1);
+            let f = if k1 == k {
+                floors[k]
+            } else {
+                let t = ((b as f64 - centre(k)) / block as f64).clamp(0.0, 1.0);
+                floors[k] * (1.0 - t) + floors[k1] * t
+            };
+            if f > 0.0 && f.is_finite() {
+                *v /= f.sqrt();
+            }
+        }
+    }
+}
+
 fn block_floor(s: &[Complex<f64>], b: usize, block: usize) -> f64 {
     let lo = b.saturating_sub(block / 2);
     let hi = (lo + block).min(s.len());
