@@ -4,7 +4,7 @@
 //! the committed fixtures are made with), the default plan, which adds the
 //! periodic shortcut (`BenchRecordingOptions::periodic_shortcut`), the
 //! simulation alone both ways, and the cheaper settings whose accuracy
-//! `tests/fixtures_recording.rs` measures. The plan (filters) is built
+//! `tests/suite/fixtures_recording.rs` measures. The plan (filters) is built
 //! once, outside the timing, as a caller running many models would.
 //!
 //! Before timing, each way's work (accepted, rejected steps, RHS

@@ -4,7 +4,7 @@
 //! Written by hand because no well-kept crate offers a Kaiser-designed
 //! polyphase decimator that computes only the kept outputs *and* centres the
 //! filter (zero group delay); the pieces are short and tested against
-//! analytic responses (`tests/synthesis_filters.rs`).
+//! analytic responses (`tests/suite/synthesis_filters.rs`).
 
 use std::f64::consts::PI;
 

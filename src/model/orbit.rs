@@ -53,7 +53,7 @@ pub const DEFAULT_TRANSIENT_FAULTY_T1: f64 = 6000.0;
 /// Default recorded length, T1 (MODEL.md section 7).
 pub const DEFAULT_RECORD_T1: f64 = 6000.0;
 /// Default period tolerance relative to the attractor size (dimensionless).
-/// The integration error at [`DEFAULT_RTOL`] is ~1e-5 b1 (tests/model_scipy.rs)
+/// The integration error at [`DEFAULT_RTOL`] is ~1e-5 b1 (tests/suite/model_scipy.rs)
 /// on attractors a few b1 wide, so 1e-3 of the size sits two decades above
 /// it, and three decades below the spacing of distinct points of a
 /// low-period orbit.

@@ -29,7 +29,7 @@ use crate::recording::Recording;
 /// [`BenchRecordingOptions::edge_averaging`]; without it they alias and 8x
 /// misplaces the faulty sidebands by 13-15 %.
 /// Measured at the bench point, noise off, on y, against 64x (32768 Hz),
-/// rtol 1e-10 (`tests/fixtures_recording.rs`,
+/// rtol 1e-10 (`tests/suite/fixtures_recording.rs`,
 /// `bench_point_rate_and_tolerance_effect`), relative errors of the mesh
 /// lines and first sidebands: 8x: healthy < 1e-4, fault 0.4 < 7e-4;
 /// 16x: < 3e-5 and < 3e-4; 4x: 3e-4 healthy but 3 % on the faulty sidebands.

@@ -35,7 +35,7 @@ pub const DEFAULT_SAMPLES_PER_MESH_PERIOD: f64 = 64.0;
 /// against SciPy DOP853 at 1e-12 over 400 T1 at Omega1 = 0.31 from
 /// equilibrium: largest state error ~1e-5 b1 (8.3e-6 healthy, 7.9e-6
 /// faulty; the dead-zone kinks make it erratic at the 2x level), ~155 steps
-/// per T1 (tests/model_scipy.rs). Each decade of tolerance
+/// per T1 (tests/suite/model_scipy.rs). Each decade of tolerance
 /// costs ~1.6x the steps and buys ~7x accuracy.
 pub const DEFAULT_RTOL: f64 = 1e-8;
 
@@ -46,7 +46,7 @@ pub const DEFAULT_RTOL: f64 = 1e-8;
 /// 0.14 N healthy, 1.5 N faulty; the sensor noise of the bench file is
 /// ~0.025 N force-equivalent: 0.005 m/s^2 over the 0.2 (m/s^2)/N gain), with ~150k steps. Below ~1e-5 the step is
 /// limited by stability (highest mode 1.004 w_h), not accuracy: ~114k
-/// steps for 50 s whatever the tolerance (tests/model_paper.rs,
+/// steps for 50 s whatever the tolerance (tests/suite/model_paper.rs,
 /// `bench_point_force_accuracy`).
 pub const SYNTHESIS_RTOL: f64 = 1e-6;
 
