@@ -5,7 +5,7 @@
 //! - a batch of 100 such files in one folder, `--no-model` and with the
 //!   model (target < 5 s with the model on 2 cores).
 //!
-//! Run: `cargo bench --bench batch`. Prints min and median wall time.
+//! Run: `cargo bench --features bench --bench batch`. Prints min and median wall time.
 //! Criterion's command-line options are accepted and ignored.
 use gearfault::diagnose::synthetic::{synthetic_recording, SyntheticFault, SyntheticOptions};
 use gearfault::gearbox::Gearbox;

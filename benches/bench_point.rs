@@ -12,7 +12,7 @@
 //! rtol 1e-10 are printed. Peers: benches/peers.py (numba RK4, SciPy
 //! DOP853), benches/model.rs (ode_solvers' Dopri5).
 //!
-//! cargo bench --bench bench_point -- --warm-up-time 1 --measurement-time 3
+//! cargo bench --features bench --bench bench_point -- --warm-up-time 1 --measurement-time 3
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use gearfault::gearbox::Gearbox;

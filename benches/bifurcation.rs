@@ -8,7 +8,7 @@
 //! one-core case (100 points x healthy + faulty x 1600 T1, one thread;
 //! compare benches/peers.py's numba RK4), and single orbit analyses at
 //! MODEL.md's full lengths. One timed run each (seconds, too long for
-//! criterion's sampling): `cargo bench --bench bifurcation`.
+//! criterion's sampling): `cargo bench --features bench --bench bifurcation`.
 //! `BIFURCATION_WAYS=1` adds the two ways alone (lockstep without the
 //! shortcut, the shortcut without lockstep); `BIFURCATION_ULP=1` adds the
 //! reference with the input torque one ulp up, to count the points a

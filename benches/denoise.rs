@@ -3,7 +3,7 @@
 //! reported in samples/s; plus wavedec and waverec alone, and the portable
 //! kernels for comparison with the AVX2 ones.
 //!
-//! `cargo bench --bench denoise -- --warm-up-time 1 --measurement-time 3`
+//! `cargo bench --features bench --bench denoise -- --warm-up-time 1 --measurement-time 3`
 
 use criterion::{black_box, criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use gearfault::denoise::{Coefficients, DenoiseConfig, Denoiser, Dwt, Extension, Wavelet};

@@ -8,7 +8,7 @@
 //! interleaved) are the same 50 s recording laid out as each format's
 //! writer does (built here by hand, so the bench needs no Python). The
 //! streamed path (`import_path` on a plain CSV file, page cache warm) is
-//! measured on the 30 MB file. Run: `cargo bench --bench import -- --warm-up-time 1 --measurement-time 3`
+//! measured on the 30 MB file. Run: `cargo bench --features bench --bench import -- --warm-up-time 1 --measurement-time 3`
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use gearfault::recording::{

@@ -4,7 +4,7 @@
 //! fixtures/scipy_model), and the bench-point mesh-force fast path (50 s at
 //! 35 r/min). Work counts and errors are printed once before timing.
 //!
-//! cargo bench --bench model -- --warm-up-time 1 --measurement-time 3
+//! cargo bench --features bench --bench model -- --warm-up-time 1 --measurement-time 3
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use gearfault::gearbox::Gearbox;
