@@ -16,8 +16,7 @@ use gearfault::report::plots::{
     bifurcation_diagram, phase_portrait, poincare_map, shaft_rate_markers, sideband_markers,
     spectrum, time_series, write_plot, Plot, Series, SeriesStyle,
 };
-use realfft::RealFftPlanner;
-use rustfft::num_complex::Complex;
+use gearfault::spectrum::{AmplitudeOptions, SpectrumPlanner};
 
 /// Acquisition rate and duration of the seed bench (MODEL.md).
 const RATE_HZ: f64 = 512.0;
@@ -59,41 +58,30 @@ fn bench_signal(depth: f64, noise: f64) -> Vec<f64> {
         .collect()
 }
 
-/// One-sided Hann amplitude spectrum (a sine of amplitude A reads about A).
+/// One-sided Hann amplitude spectrum (a sine of amplitude A reads about A),
+/// by the library's planner.
 fn amplitude_spectrum(x: &[f64]) -> Vec<(f64, f64)> {
-    let n = x.len();
-    let w: Vec<f64> = (0..n)
-        .map(|i| 0.5 - 0.5 * (2.0 * PI * i as f64 / n as f64).cos())
-        .collect();
-    let gain: f64 = w.iter().sum();
-    let mut input: Vec<f64> = x.iter().zip(&w).map(|(a, b)| a * b).collect();
-    let fft = RealFftPlanner::<f64>::new().plan_fft_forward(n);
-    let mut out = fft.make_output_vec();
-    fft.process(&mut input, &mut out).expect("sizes match");
-    out.iter()
+    let options = AmplitudeOptions {
+        remove_mean: false,
+        ..AmplitudeOptions::default()
+    };
+    let s = SpectrumPlanner::new()
+        .amplitude_spectrum(x, RATE_HZ, &options)
+        .expect("a finite signal");
+    s.values
+        .iter()
         .enumerate()
-        .map(|(k, c)| (k as f64 * RATE_HZ / n as f64, 2.0 * c.norm() / gain))
+        .map(|(k, &a)| (k as f64 * s.freq_step_hz, a))
         .collect()
 }
 
-/// Hilbert envelope, mean removed.
+/// Hilbert envelope (the library's, SciPy's analytic signal), mean removed.
 fn envelope(x: &[f64]) -> Vec<f64> {
-    let n = x.len();
-    let mut planner = rustfft::FftPlanner::<f64>::new();
-    let mut buf: Vec<Complex<f64>> = x.iter().map(|&v| Complex::new(v, 0.0)).collect();
-    planner.plan_fft_forward(n).process(&mut buf);
-    for (k, c) in buf.iter_mut().enumerate() {
-        let nyquist = n.is_multiple_of(2) && k == n / 2;
-        if k == 0 || nyquist {
-        } else if k < n.div_ceil(2) {
-            *c *= 2.0;
-        } else {
-            *c = Complex::new(0.0, 0.0);
-        }
-    }
-    planner.plan_fft_inverse(n).process(&mut buf);
-    let env: Vec<f64> = buf.iter().map(|c| c.norm() / n as f64).collect();
-    let mean = env.iter().sum::<f64>() / n as f64;
+    let mut env = Vec::new();
+    SpectrumPlanner::new()
+        .envelope_into(x, &mut env)
+        .expect("a finite signal");
+    let mean = env.iter().sum::<f64>() / env.len() as f64;
     env.iter().map(|v| v - mean).collect()
 }
 
