@@ -4,7 +4,7 @@
 //! the committed fixtures are made with), the default plan, which adds the
 //! periodic shortcut (`BenchRecordingOptions::periodic_shortcut`), the
 //! simulation alone both ways, and the cheaper settings whose accuracy
-//! `tests/fixtures_recording.rs` measures. The plan (filters) is built
+//! `tests/suite/fixtures_recording.rs` measures. The plan (filters) is built
 //! once, outside the timing, as a caller running many models would.
 //!
 //! Before timing, each way's work (accepted, rejected steps, RHS
@@ -12,7 +12,7 @@
 //! rtol 1e-10 are printed. Peers: benches/peers.py (numba RK4, SciPy
 //! DOP853), benches/model.rs (ode_solvers' Dopri5).
 //!
-//! cargo bench --bench bench_point -- --warm-up-time 1 --measurement-time 3
+//! cargo bench --features bench --bench bench_point -- --warm-up-time 1 --measurement-time 3
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use gearfault::gearbox::Gearbox;
