@@ -1022,7 +1022,7 @@ fn orbit(
 /// `gearfault bifurcate`: the strobe points and the regimes, as dicts of
 /// lists (the Python side makes arrays).
 #[pyfunction]
-#[pyo3(signature = (start, stop, points, variable, fault_degree, fault_gear, gearbox, preset, transient_periods, record_periods, strobe, rtol, transient_rtol))]
+#[pyo3(signature = (start, stop, points, variable, fault_degree, fault_gear, gearbox, preset, transient_periods, record_periods, strobe, rtol, transient_rtol, periodic_shortcut=true, lockstep=true))]
 #[allow(clippy::too_many_arguments)]
 fn bifurcate<'py>(
     py: Python<'py>,
@@ -1039,6 +1039,8 @@ fn bifurcate<'py>(
     strobe: String,
     rtol: f64,
     transient_rtol: f64,
+    periodic_shortcut: bool,
+    lockstep: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
     use crate::model::bifurcation::{bifurcation_sweep, BifurcationOptions, SweepVariable};
     let args = model_args(fault_degree, fault_gear, gearbox, preset);
@@ -1067,6 +1069,8 @@ fn bifurcate<'py>(
             fault: (args.fault_degree > 0.0).then(|| args.fault(&params)),
             rtol,
             transient_rtol,
+            periodic_shortcut,
+            lockstep,
             ..BifurcationOptions::default()
         };
         Ok(bifurcation_sweep(&params, &options, || ()).map_err(Error::from)?)

@@ -429,6 +429,8 @@ def bifurcate(
     strobe: str = "t2",
     rtol: float = _gearfault.BIFURCATION_RTOL,
     transient_rtol: float = _gearfault.BIFURCATION_TRANSIENT_RTOL,
+    periodic_shortcut: bool = True,
+    lockstep: bool = True,
 ) -> Dict[str, Dict[str, np.ndarray]]:
     """Bifurcation diagram (``gearfault bifurcate``) over ``variable``
     (``omega1``, dimensionless, or ``rpm``, r/min) from ``start`` to
@@ -441,11 +443,17 @@ def bifurcate(
         state, strobe_index, x1_over_b1, x2_over_b2) and regimes (omega1,
         input_rpm, state, regime, period, distinct_points, zero_one_k,
         steps, error; a missing value is NaN or ``None``).
+
+    ``periodic_shortcut`` and ``lockstep`` are the sweep's defaults (the
+    CLI's ``--no-periodic-shortcut`` and ``--no-lockstep`` set them False):
+    with both False the sweep is the reference, one point at a time with
+    ``orbit``'s arithmetic and no shortcut (docs/model.md, "Speed").
     """
     d = _gearfault.bifurcate(
         float(start), float(stop), int(points), variable, float(fault_degree), fault_gear,
         None if gearbox is None else os.fspath(gearbox), preset, float(transient_periods),
         float(record_periods), strobe, float(rtol), float(transient_rtol),
+        periodic_shortcut=bool(periodic_shortcut), lockstep=bool(lockstep),
     )
     out: Dict[str, Dict[str, np.ndarray]] = {}
     for table, cols in d.items():
