@@ -487,6 +487,13 @@ impl GearModel {
         period as f64 * self.mesh_period_s(0) / z[2] as f64
     }
 
+    /// Period of the healthy forcing, s: the least common multiple of both
+    /// mesh periods (4 T1 on the seed bench), with or without a fault.
+    pub fn healthy_forcing_period_s(&self) -> f64 {
+        let z = self.params.teeth.map(u64::from);
+        lcm(z[2], z[1]) as f64 * self.mesh_period_s(0) / z[2] as f64
+    }
+
     /// The static equilibrium state (MODEL.md section 2): x1 = b1 + F12/k12,
     /// x2 = b2 + F34/k34 with F12 = Tin/r1, F34 = (r2/r3) F12, at rest.
     pub fn static_equilibrium(&self) -> [f64; 4] {
@@ -580,6 +587,29 @@ impl GearModel {
     ) -> [f64; 2] {
         let mut k = [0, 1].map(|s| self.stage_stiffness_n_per_m(s, angles[s].0, angles[s].1));
         self.apply_fault_pulse(t, &mut k);
+        self.forces_with_stiffness(&k, y)
+    }
+
+    /// [`GearModel::mesh_forces_from_angles_n`] with the fault pulse's
+    /// state at `t` given (`pulse_on`, as [`PulseTrain::is_on`] says; a
+    /// caller walking forward in time tracks it from edge to edge instead
+    /// of a division and a floor per sample): the same operations.
+    #[inline]
+    pub fn mesh_forces_from_angles_pulse_n(
+        &self,
+        angles: &[(f64, f64); 2],
+        pulse_on: bool,
+        y: &[f64; 4],
+    ) -> [f64; 2] {
+        let mut k = [
+            self.stage_stiffness_n_per_m(0, angles[0].0, angles[0].1),
+            self.stage_stiffness_n_per_m(1, angles[1].0, angles[1].1),
+        ];
+        if let Some(f) = &self.active_fault {
+            if pulse_on {
+                k[f.stage] -= f.stiffness_drop_n_per_m;
+            }
+        }
         self.forces_with_stiffness(&k, y)
     }
 

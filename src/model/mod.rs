@@ -23,7 +23,9 @@ pub mod orbit;
 pub mod params;
 pub mod recording;
 pub mod simulate;
+pub mod stream;
 pub mod synthesis;
+pub mod tiled;
 
 pub use dynamics::{
     ContactState, DimensionlessGearModel, GearModel, PulseTrain, Speed, StiffnessShape, ToothFault,

@@ -15,6 +15,7 @@ use super::dynamics::{dead_zone, GearModel, PulseTrain, StiffnessShape};
 use super::integrator::IntegratorStats;
 use super::simulate::{observe_on_grid, observe_on_grid_periodic, UniformGrid, SYNTHESIS_RTOL};
 use super::synthesis::{MeshForceSeries, NoiseSpec, Provenance, SynthesisOptions, Synthesiser};
+use super::tiled::TiledOrbit;
 use super::ModelError;
 use crate::gearbox::{Gearbox, SensorPath};
 use crate::recording::Recording;
@@ -181,6 +182,11 @@ impl RecordingPlan {
         model: &GearModel,
         description: &str,
     ) -> Result<SyntheticRecording, crate::Error> {
+        if self.options.periodic_shortcut {
+            if let Some(r) = self.run_tiled(model, description)? {
+                return Ok(r);
+            }
+        }
         let mut f12 = vec![0.0; self.grid.len];
         let mut f34 = vec![0.0; self.grid.len];
         let tol = model.tolerances(self.options.rtol, self.options.rtol);
@@ -258,6 +264,65 @@ impl RecordingPlan {
         };
         let recording = self.synthesiser.run(&forces, &provenance)?;
         Ok(SyntheticRecording { recording, stats })
+    }
+
+    /// The shortcut's fast path: the steady state stored as pieces
+    /// ([`TiledOrbit`]: the healthy orbit and one window per fault pulse)
+    /// and every force sample evaluated on them block by block straight
+    /// into the synthesis ([`Synthesiser::run_streaming`]), with no force
+    /// series stored. The samples' forces are those of the full path's
+    /// shortcut (the same angle rotation, pulse and edge averaging);
+    /// `None` when the response is not periodic that way (the caller then
+    /// takes the forcing period's shortcut, or the full integration).
+    fn run_tiled(
+        &self,
+        model: &GearModel,
+        description: &str,
+    ) -> Result<Option<SyntheticRecording>, crate::Error> {
+        let tol = model.tolerances(self.options.rtol, self.options.rtol);
+        let Some(orbit) = TiledOrbit::build(model, tol, self.grid.end_s())? else {
+            return Ok(None);
+        };
+        let edges = if self.options.edge_averaging {
+            pulse_edges(model, &self.grid)
+        } else {
+            Vec::new()
+        };
+        let fault_stage = model.fault_stage().unwrap_or(1);
+        let backlash_m = model.params().stages[fault_stage].half_backlash_m;
+        let drop_n_per_m = model.fault().map_or(0.0, |f| {
+            f.degree * model.params().stages[fault_stage].mean_stiffness_n_per_m
+        });
+        let mut sampler = ForceSampler {
+            model,
+            grid: self.grid,
+            rotation: model.mesh_angle_sin_cos(self.grid.step_s),
+            walker: orbit.walker(),
+            edges,
+            next_edge: 0,
+            fault_stage,
+            backlash_m,
+            drop_n_per_m,
+            pulse: model.fault_pulse(),
+            pulse_on: false,
+            pulse_next: f64::NEG_INFINITY,
+        };
+        let fill = |first: usize, f12: &mut [f64], f34: &mut [f64]| sampler.fill(first, f12, f34);
+        let provenance = Provenance {
+            description: description.to_string(),
+            metadata: self.run_metadata(model),
+        };
+        let recording = self.synthesiser.run_streaming(
+            self.grid.len,
+            self.grid.start_s,
+            &mean_mesh_forces_n(model),
+            fill,
+            &provenance,
+        )?;
+        Ok(Some(SyntheticRecording {
+            recording,
+            stats: orbit.stats,
+        }))
     }
 
     /// Key/value pairs describing the model and the run (all numbers in
@@ -350,6 +415,111 @@ fn rotate_angles(angles: &[(f64, f64); 2], rotation: &[(f64, f64); 2]) -> [(f64,
         let ((sn, cs), (sr, cr)) = (angles[s], rotation[s]);
         (sn * cr + cs * sr, cs * cr - sn * sr)
     })
+}
+
+/// The mesh forces of [`RecordingPlan::run_tiled`], block by block: the
+/// state from the stored steady state, the mesh angles by rotation (exact
+/// at every [`ANGLE_RESYNC_SAMPLES`]-th sample, as the forcing period's
+/// shortcut does), the pulse tracked from edge to edge, and the pulse edges'
+/// averaging correction added at their samples.
+struct ForceSampler<'a> {
+    model: &'a GearModel,
+    grid: UniformGrid,
+    rotation: [(f64, f64); 2],
+    walker: crate::model::tiled::Walker<'a>,
+    edges: Vec<PulseEdge>,
+    next_edge: usize,
+    fault_stage: usize,
+    backlash_m: f64,
+    drop_n_per_m: f64,
+    pulse: Option<PulseTrain>,
+    pulse_on: bool,
+    pulse_next: f64,
+}
+
+impl ForceSampler<'_> {
+    fn fill(&mut self, first: usize, f12: &mut [f64], f34: &mut [f64]) {
+        // In chunks of SUB samples, two passes: the states, angles and pulse
+        // flags (the serial part: the walker and the rotation), then the
+        // forces (independent per sample). Locals, not fields behind `&mut
+        // self`, in the loops: they stay in registers.
+        const SUB: usize = 256;
+        let model = self.model;
+        let grid = self.grid;
+        let rotation = self.rotation;
+        let mut walker = self.walker.clone();
+        let (mut pulse_on, mut pulse_next) = (self.pulse_on, self.pulse_next);
+        let mut ys = [[0.0; 4]; SUB];
+        let mut angles = [[(0.0, 0.0); 2]; SUB];
+        let mut on = [false; SUB];
+        let mut a = model.mesh_angle_sin_cos(grid.time_s(first));
+        let len = f12.len().min(f34.len());
+        let mut c0 = 0;
+        while c0 < len {
+            let n = SUB.min(len - c0);
+            for j in 0..n {
+                let i = first + c0 + j;
+                let t = grid.time_s(i);
+                if i > first {
+                    if i.is_multiple_of(ANGLE_RESYNC_SAMPLES) {
+                        a = model.mesh_angle_sin_cos(t);
+                    } else {
+                        a = rotate_angles(&a, &rotation);
+                    }
+                }
+                angles[j] = a;
+                walker.state_at(t, &mut ys[j]);
+                if let Some(p) = &self.pulse {
+                    // `is_on` and `next_edge` share one formula: this is
+                    // `is_on(t)` exactly.
+                    if t >= pulse_next {
+                        pulse_on = p.is_on(t);
+                        pulse_next = p.next_edge(t);
+                    }
+                }
+                on[j] = pulse_on;
+            }
+            for j in 0..n {
+                let [u, v] = model.mesh_forces_from_angles_pulse_n(&angles[j], on[j], &ys[j]);
+                f12[c0 + j] = u;
+                f34[c0 + j] = v;
+            }
+            while let Some(e) = self.edges.get_mut(self.next_edge) {
+                if e.sample >= first + c0 + n {
+                    break;
+                }
+                let j = e.sample - first - c0;
+                e.deflection_m = dead_zone(ys[j][2 * self.fault_stage], self.backlash_m);
+                let sign = if e.turns_on { -1.0 } else { 1.0 };
+                let c = edge_average_correction_n(
+                    sign * self.drop_n_per_m * e.deflection_m,
+                    e.time_s,
+                    grid.time_s(e.sample),
+                    grid.step_s,
+                );
+                if self.fault_stage == 0 {
+                    f12[c0 + j] += c;
+                } else {
+                    f34[c0 + j] += c;
+                }
+                self.next_edge += 1;
+            }
+            c0 += n;
+        }
+        self.walker = walker;
+        (self.pulse_on, self.pulse_next) = (pulse_on, pulse_next);
+    }
+}
+
+/// The mean mesh forces [F12, F34] of a periodic steady state, N: over a
+/// period the shafts' accelerations average to zero, so the mesh forces
+/// average to the load's, `Tin / r1` and `Tout / r4 = (r2 / r3) Tin / r1`
+/// (the static equilibrium's forces, MODEL.md section 2.6).
+fn mean_mesh_forces_n(model: &GearModel) -> [f64; 2] {
+    let p = model.params();
+    let [r1, r2, r3, _] = p.pitch_radius_m;
+    let f12 = p.input_torque_n_m / r1;
+    [f12, r2 / r3 * f12]
 }
 
 /// A fault-pulse edge and the force sample nearest to it.

@@ -53,6 +53,7 @@
 //! stage's force is filtered and decimated once and the axes are combined
 //! at the output rate.
 
+use super::stream::StreamFir;
 use crate::dsp::{Biquad, Decimator};
 use crate::gearbox::SensorPath;
 use crate::recording::{Channel, Recording};
@@ -541,7 +542,175 @@ impl Synthesiser {
             }
         }
 
-        let start_s = forces.start_time_s + self.lead_in_s();
+        Ok(self.finish(axes, forces.start_time_s, provenance))
+    }
+
+    /// Streaming form of [`Synthesiser::run`] for exactly two stages: the
+    /// force samples `0..n_in` are pulled block by block from
+    /// `fill(first, f12, f34)` (the stage forces of samples `first..first +
+    /// len`, N) straight into the chain, so no force series is stored.
+    ///
+    /// The chain is [`Synthesiser::run`]'s with two differences of
+    /// arithmetic, both at round-off: the anti-alias stages run in
+    /// polyphase form ([`super::stream`], a different summation order),
+    /// and the series' mean, unknown until the last sample, is removed in
+    /// two parts: `mean_estimate_n` before the fade-in and the housing
+    /// mode, and the rest (the residual mean, accumulated as the samples
+    /// pass) at the output through the chain's DC gain, as
+    /// [`Synthesiser::increment_axes`] does (exact once the chain has
+    /// settled, as it has at every output sample). The fade-in of the
+    /// residual rings the housing mode by about 3e-5 of the residual at
+    /// the first output; with the periodic steady state's exact mean force
+    /// as the estimate (`Tin / r1`, `Tout / r4`) the residual is the
+    /// partial period's and the start-up's share of the series (~1e-2 N at
+    /// the faulty bench point), so that ringing is ~1e-7 m/s^2, two orders
+    /// below the shortcut's own difference from the full integration.
+    ///
+    /// # Errors
+    /// As [`Synthesiser::run`]: [`SynthesisError::StageCountMismatch`]
+    /// unless the sensor path has two stage gains and `mean_estimate_n`
+    /// two values, [`SynthesisError::TooShort`], [`SynthesisError::NonFinite`].
+    pub fn run_streaming<F>(
+        &self,
+        n_in: usize,
+        start_time_s: f64,
+        mean_estimate_n: &[f64],
+        mut fill: F,
+        provenance: &Provenance,
+    ) -> Result<Recording, SynthesisError>
+    where
+        F: FnMut(usize, &mut [f64], &mut [f64]),
+    {
+        const BLOCK: usize = 4096;
+        let n_stages = self.projection.first().map_or(0, |p| p.len());
+        if n_stages != 2 || mean_estimate_n.len() != 2 {
+            return Err(SynthesisError::StageCountMismatch {
+                expected: n_stages,
+                found: 2,
+            });
+        }
+        if !start_time_s.is_finite() {
+            return Err(SynthesisError::InvalidParameter {
+                name: "start_time_s",
+                value: start_time_s,
+                expected: "a finite time",
+            });
+        }
+        let needed = self.input_len_for(1);
+        if n_in < needed {
+            return Err(SynthesisError::TooShort {
+                needed,
+                found: n_in,
+            });
+        }
+        let settle = self.settle_samples;
+        let n_out = self.decimator.output_len(n_in - settle);
+        let fade_len = settle / 2;
+        let kernel = super::stream::pick_kernel();
+        let mut cascades: [Vec<StreamFir>; 2] =
+            std::array::from_fn(|_| self.decimator.stages().iter().map(StreamFir::new).collect());
+        let mut blocks = [vec![0.0; BLOCK], vec![0.0; BLOCK]];
+        let mut decimated: [Vec<f64>; 2] = std::array::from_fn(|_| Vec::with_capacity(n_out));
+        let (mut mid_in, mut mid_out) = (Vec::new(), Vec::new());
+        let mut residual = [0.0; 2];
+        let mut state: Option<[[f64; 2]; 2]> = None;
+        let mut first = 0;
+        while first < n_in {
+            let len = BLOCK.min(n_in - first);
+            {
+                let [a, b] = &mut blocks;
+                fill(first, &mut a[..len], &mut b[..len]);
+            }
+            for (stage, block) in blocks.iter_mut().enumerate() {
+                let x = &mut block[..len];
+                if let Some(i) = crate::dsp::first_non_finite(x) {
+                    return Err(SynthesisError::NonFinite {
+                        stage,
+                        sample: first + i,
+                    });
+                }
+                let m = mean_estimate_n[stage];
+                x.iter_mut().for_each(|v| *v -= m);
+                residual[stage] += crate::dsp::sum_lanes(x, |v| v);
+                if first < fade_len {
+                    let n = fade_len as f64;
+                    for (j, v) in x.iter_mut().take(fade_len - first).enumerate() {
+                        *v *= 0.5 - 0.5 * (PI * (first + j) as f64 / n).cos();
+                    }
+                }
+            }
+            let s = state.get_or_insert_with(|| {
+                [0, 1].map(|stage| {
+                    super::stream::biquad_steady_state(&self.housing, blocks[stage][0])
+                })
+            });
+            super::stream::biquad_pair_in_place(&self.housing, &mut blocks, len, s);
+            let skip = settle.saturating_sub(first).min(len);
+            for (stage, block) in blocks.iter().enumerate() {
+                let input = &block[skip..len];
+                let cascade = &mut cascades[stage];
+                let out = &mut decimated[stage];
+                match cascade.as_mut_slice() {
+                    [] => out.extend_from_slice(input),
+                    [only] => {
+                        only.push(input);
+                        only.drain_outputs(kernel, out);
+                    }
+                    [head, rest @ ..] => {
+                        head.push(input);
+                        mid_in.clear();
+                        head.drain_outputs(kernel, &mut mid_in);
+                        let last = rest.len() - 1;
+                        for (i, st) in rest.iter_mut().enumerate() {
+                            st.push(&mid_in);
+                            if i == last {
+                                st.drain_outputs(kernel, out);
+                            } else {
+                                mid_out.clear();
+                                st.drain_outputs(kernel, &mut mid_out);
+                                std::mem::swap(&mut mid_in, &mut mid_out);
+                            }
+                        }
+                    }
+                }
+            }
+            first += len;
+        }
+        debug_assert!(decimated.iter().all(|d| d.len() == n_out));
+        let chain_dc_gain = self.housing.dc_gain()
+            * self
+                .decimator
+                .stages()
+                .iter()
+                .map(|s| s.taps().iter().sum::<f64>())
+                .product::<f64>();
+        let mut axes: Vec<Vec<f64>> = vec![vec![0.0; n_out]; self.axes.len()];
+        for (stage, d) in decimated.iter().enumerate() {
+            for (axis, out) in axes.iter_mut().enumerate() {
+                let p = self.projection[axis][stage];
+                out.iter_mut().zip(d).for_each(|(o, d)| *o += p * d);
+            }
+        }
+        for (stage, r) in residual.iter().enumerate() {
+            let mean_response = r / n_in as f64 * chain_dc_gain;
+            for (axis, out) in axes.iter_mut().enumerate() {
+                let p = self.projection[axis][stage];
+                out.iter_mut().for_each(|o| *o -= p * mean_response);
+            }
+        }
+        Ok(self.finish(axes, start_time_s, provenance))
+    }
+
+    /// Shaft lines, sensor noise and metadata on the noise-free axes (the
+    /// end of [`Synthesiser::run`] and [`Synthesiser::run_streaming`]).
+    fn finish(
+        &self,
+        mut axes: Vec<Vec<f64>>,
+        start_time_s: f64,
+        provenance: &Provenance,
+    ) -> Recording {
+        let start_s = start_time_s + self.lead_in_s();
+        let n_out = axes.first().map_or(0, Vec::len);
         let dt_s = 1.0 / self.output_rate_hz;
         for line in &self.shaft_lines {
             let w = 2.0 * PI * line.freq_hz;
@@ -581,7 +750,7 @@ impl Synthesiser {
         metadata.push(("start_time_s".into(), start_s.to_string()));
         metadata.push(("noise_rms_m_per_s2".into(), noise_rms.to_string()));
         metadata.extend(provenance.metadata.iter().cloned());
-        Ok(Recording {
+        Recording {
             sample_rate_hz: self.output_rate_hz,
             channels: self
                 .axes
@@ -595,7 +764,7 @@ impl Synthesiser {
                 .collect(),
             source: format!("simulated: {}", provenance.description),
             metadata,
-        })
+        }
     }
 }
 

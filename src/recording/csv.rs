@@ -1154,21 +1154,28 @@ fn time_rate_hz(
 /// prints it for magnitudes in [1e-5, 1e16) and 0, and as `LowerExp` does
 /// outside (exponent form keeps very small and very large cells short).
 ///
-/// Formatted by `ryu` where its text is std's (the same shortest
-/// round-trip digits, ~3x faster: CSV output of a 50 s recording spent a
-/// fifth of `simulate -o` in std's formatting). Ryu prints decimal notation
-/// exactly for decimal exponents in [-5, 16] (`0.00001` up to
-/// `1234567890123456.0`) and `1.5e-7` / `1e16` outside, which is std's
-/// split at 1e-5 and 1e16; its `.0` on whole numbers is cut. The two differ
-/// only on exact ties, when `x` lies exactly halfway between the two
-/// nearest shortest candidates (ryu rounds the digit to even, std up), which
+/// Formatted by `zmij` (Schubfach: the same shortest round-trip digits as
+/// std and `ryu`, ~1.7x faster than `ryu` and ~5x std's on the bench
+/// recording's values; CSV output of a 50 s recording was a fifth of
+/// `simulate -o`). It prints decimal notation exactly for decimal
+/// exponents in [-5, 16] (`0.00001` up to `1234567890123456.0`) and
+/// `1.5e-7` / `1e+16` outside, which is std's split at 1e-5 and 1e16; its
+/// `.0` on whole numbers is cut and its `e+` printed `e`. It differs from
+/// std only on exact ties, when `x` lies exactly halfway between the two
+/// nearest shortest candidates (it rounds the digit to even, std up), which
 /// needs an exact decimal value of at most 18 significant digits: such `x`
 /// ([`may_be_a_shortest_tie`]: whole numbers, short binary fractions as
-/// 1 + 2^-17) go to std. Simulated and measured samples have full 53-bit
-/// significands, whose exact values have tens of digits, and take ryu
-/// (`format_f64_matches_std` checks both on 400k values and the ties).
+/// 1 + 2^-17, time stamps k / 512) take [`format_short_exact`] when their
+/// exact value is short enough to be its own unique shortest text, and std
+/// otherwise. Simulated and measured samples have full 53-bit
+/// significands, whose exact values have tens of digits, and take `zmij`
+/// (`format_f64_matches_std` checks all three paths on 400k values, the
+/// ties and a recording's time column).
 pub fn format_f64(x: f64, out: &mut String) {
     if !x.is_finite() || may_be_a_shortest_tie(x) {
+        if format_short_exact(x, out) {
+            return;
+        }
         let a = x.abs();
         if a == 0.0 || (1e-5..1e16).contains(&a) {
             let _ = write!(out, "{x}");
@@ -1177,9 +1184,87 @@ pub fn format_f64(x: f64, out: &mut String) {
         }
         return;
     }
-    let mut buffer = ryu::Buffer::new();
+    let mut buffer = zmij::Buffer::new();
     let s = buffer.format_finite(x);
-    out.push_str(s.strip_suffix(".0").unwrap_or(s));
+    if (1e-5..1e16).contains(&x.abs()) {
+        // Decimal notation.
+        out.push_str(s.strip_suffix(".0").unwrap_or(s));
+        return;
+    }
+    match s.bytes().position(|b| b == b'+') {
+        Some(i) => {
+            out.push_str(&s[..i]);
+            out.push_str(&s[i + 1..]);
+        }
+        None => out.push_str(s),
+    }
+}
+
+/// Writes finite `x` as std's `Display` does and returns true when `x`
+/// (non-zero, 1e-5 <= |x| < 1e16) has an exact decimal value `M 10^-j` with
+/// `M < 2^53`: no shorter text reads back as `x` (a text with fewer
+/// fractional digits is at least `10^-j` away, more than half an ulp of
+/// `x`, `x 2^-54`, when `M < 2^53`), and no other text of `j` fractional
+/// digits is within `10^-j` of it, so the exact digits are the unique
+/// shortest text, which std prints. Integer arithmetic only; false (and
+/// nothing written) otherwise.
+fn format_short_exact(x: f64, out: &mut String) -> bool {
+    const LIMIT: u64 = 1 << 53;
+    let a = x.abs();
+    if !(a.is_finite() && (1e-5..1e16).contains(&a)) {
+        return false;
+    }
+    let bits = a.to_bits();
+    let biased = ((bits >> 52) & 0x7ff) as i64;
+    if biased == 0 {
+        return false;
+    }
+    let significand = (bits & ((1u64 << 52) - 1)) | (1u64 << 52);
+    let zeros = significand.trailing_zeros();
+    let m = significand >> zeros;
+    // a = m 2^e2, m odd.
+    let e2 = biased - 1075 + i64::from(zeros);
+    let (digits, frac) = if e2 >= 0 {
+        if e2 > 53 {
+            return false;
+        }
+        match m.checked_shl(e2 as u32) {
+            Some(v) if v < LIMIT && (v >> e2) == m => (v, 0usize),
+            _ => return false,
+        }
+    } else {
+        // a = m 5^j 10^-j.
+        let j = (-e2) as u32;
+        if j > 22 {
+            return false;
+        }
+        match 5u64.checked_pow(j).and_then(|p| p.checked_mul(m)) {
+            Some(v) if v < LIMIT => (v, j as usize),
+            _ => return false,
+        }
+    };
+    // The digits of `digits`, a point `frac` places from the right, and at
+    // least one digit before it.
+    let mut buf = [0u8; 48];
+    let mut n = buf.len();
+    let mut v = digits;
+    let mut placed = 0;
+    while v > 0 || placed <= frac {
+        if placed == frac && frac > 0 {
+            n -= 1;
+            buf[n] = b'.';
+        }
+        n -= 1;
+        buf[n] = b'0' + (v % 10) as u8;
+        v /= 10;
+        placed += 1;
+    }
+    if x < 0.0 {
+        out.push('-');
+    }
+    // ASCII digits and a point.
+    out.push_str(std::str::from_utf8(&buf[n..]).unwrap_or_default());
+    true
 }
 
 /// Whether the exact decimal value of finite `x` may have at most 19
@@ -1358,7 +1443,21 @@ mod tests {
             1.0 + 2f64.powi(-17),
             f64::from_bits(0x42ee_fd01_0aa2_00b4),
             12.001953125,
+            // Short exact decimals (whole numbers, k / 512 time stamps).
+            4096.0,
+            -7.5,
+            0.001953125,
+            9007199254740991.0,
+            9007199254740992.0,
+            2f64.powi(-16),
+            2f64.powi(-17),
+            3.0 * 2f64.powi(-17),
         ];
+        for k in 0..30_000 {
+            edges.push(k as f64 / 512.0);
+            edges.push(-(k as f64) / 4096.0);
+            edges.push(k as f64 * 0.25 + 1e6);
+        }
         // Random bit patterns (every exponent) and random values at the
         // magnitudes recordings hold, from a fixed LCG seed.
         let mut state = 0x9e37_79b9_7f4a_7c15u64;

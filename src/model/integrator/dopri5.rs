@@ -94,6 +94,14 @@ pub struct DenseSegment<const N: usize> {
 }
 
 impl<const N: usize> DenseSegment<N> {
+    /// The step size and the continuous extension's coefficients: the state
+    /// at `t_start + theta h` is `r[0] + theta (r[1] + (1 - theta) (r[2] +
+    /// theta (r[3] + (1 - theta) r[4])))`, as [`DenseSegment::eval_into`]
+    /// evaluates it.
+    pub fn coefficients(&self) -> (f64, &[[f64; N]; 5]) {
+        (self.h, &self.rcont)
+    }
+
     /// The interpolated state at `t` (meant for `t` in `[t_start, t_end]`;
     /// outside it the polynomial is extrapolated).
     #[inline]
