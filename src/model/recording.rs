@@ -57,16 +57,19 @@ pub struct BenchRecordingOptions {
     /// sample nearest each pulse edge gets the average of the step over its
     /// sampling interval instead of the point value, see [`RecordingPlan::run`].
     pub edge_averaging: bool,
-    /// Evaluate the steady state from one stored forcing period when the
-    /// response repeats ([`observe_on_grid_periodic`]; default true). A
-    /// response that does not repeat within
-    /// [`super::simulate::PERIODICITY_TOLERANCE`] (chaos, quasi-periodic
-    /// orbits, long transients) is integrated in full by the same call.
-    /// The result is within the integrator's error of the full integration
-    /// (false), not bit-identical to it: the committed fixtures
+    /// Evaluate the steady state from stored pieces when the response
+    /// repeats (default true): the healthy orbit over one healthy forcing
+    /// period and, with a fault, one window per pulse ([`TiledOrbit`]),
+    /// streamed into the synthesis ([`Synthesiser::run_streaming`]); when
+    /// that does not hold, one stored forcing period
+    /// ([`observe_on_grid_periodic`]). A response that does not repeat
+    /// within [`super::simulate::PERIODICITY_TOLERANCE`] (chaos,
+    /// quasi-periodic orbits, long transients) is integrated in full by the
+    /// latter. The result is within the integrator's error of the full
+    /// integration (false), not bit-identical to it: the committed fixtures
     /// (fixtures/sim/generate.sh, `--no-periodic-shortcut`) are made by the
     /// full integration. At the bench point it cuts the integrator's steps
-    /// 88x healthy, 11x faulty (50 s at 35 r/min; docs/model.md, "Speed").
+    /// 88x healthy, 38x faulty (50 s at 35 r/min; docs/model.md, "Speed").
     pub periodic_shortcut: bool,
     /// Output rate, noise, seed, projection and anti-alias options
     /// (defaults: the sensor path's rate and noise, seed 0).
