@@ -49,6 +49,7 @@ mod model_paper;
 mod model_params;
 mod model_periodic;
 mod model_scipy;
+mod model_tiled;
 mod paper_claims;
 mod plots_extremes;
 mod plots_render;
