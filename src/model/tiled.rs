@@ -187,6 +187,11 @@ impl TiledOrbit {
                 } else if next < t0 + healthy_period_s {
                     t0 = p.next_edge(next);
                 }
+                if p.next_edge(t0) < t0 + healthy_period_s {
+                    // The gap between pulses is shorter than a healthy
+                    // period: no pulse-free period to store.
+                    return Ok(None);
+                }
             }
             if t0 + healthy_period_s + period_s > end_s {
                 break;
