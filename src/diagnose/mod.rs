@@ -162,7 +162,7 @@ pub enum SpeedTracking {
 
 /// Relative half-width of the spectrum's speed search around a varying
 /// profile's mean (the resampled recording's constant speed): the mean is
-/// known to better than 0.1 % (tests/tracking_estimate.rs), 2 % leaves
+/// known to better than 0.1 % (tests/suite/tracking_estimate.rs), 2 % leaves
 /// room and keeps the search to a few hundred candidates.
 pub const PROFILE_MEAN_SEARCH_FRACTION: f64 = 0.02;
 
@@ -959,7 +959,7 @@ pub fn diagnose_with(
 ///
 /// Returns the items that enter the fusion (the envelope and the
 /// demodulation, whose null holds on the independent generator's healthy
-/// recordings of every confounder: tests/evidence_null.rs), the items that
+/// recordings of every confounder: tests/suite/evidence_null.rs), the items that
 /// are reported but do not decide (the TSA difference FM4, whose
 /// Student-t null on ln FM4 is still loose in its tail: 5 of 2400 items
 /// below 1e-3 where 2.4 are expected), and what the envelope discounted.

@@ -33,7 +33,7 @@
 //! mesh harmonics 1, 0.5, 0.25; healthy with eccentricity depth 0 or 0.05;
 //! faulty: once-per-turn Hann pulse on gear 3 (intermediate shaft), AM depth
 //! 0.5 and PM 0.5 rad; the speed given. See docs/decision-rule.md for the
-//! table and `tests/diagnose_decision_rule.rs`, which asserts a false-alarm
+//! table and `tests/suite/diagnose_decision_rule.rs`, which asserts a false-alarm
 //! rate at most [`TARGET_FALSE_ALARM_RATE`] and a detection rate at least
 //! [`TARGET_DETECTION_RATE`] at [`TARGET_DETECTION_SNR_DB`] on fresh seeds.
 

@@ -66,7 +66,7 @@
 //! order (k >= 1): a 1 % wobble 0.9 bins from the output shaft's rate was
 //! tracked worse than not at all (0.38 % rms speed error, 5.5 % peak to
 //! peak) and 14 % of the generator's healthy wobble recordings were called
-//! FAULT; now tracked within 0.1 % (tests/tracking_estimate.rs) and 2 %. A
+//! FAULT; now tracked within 0.1 % (tests/suite/tracking_estimate.rs) and 2 %. A
 //! record shorter than [`phase::MIN_SPAN_SHAFT_REVS`] revolutions of its
 //! slowest shaft keeps the earlier boxes (too few revolutions to fit the
 //! shafts' orders).

@@ -60,7 +60,7 @@ pub const BOX_BAND_MARGIN_ORDERS: f64 = 0.75;
 /// shorter records keep the earlier cascade of one-revolution boxes.
 /// Measured on an 8 s record of 3.4 input revolutions (the slowest shaft
 /// 1.1): the fit over the input shaft alone gave a spurious 5.8 % profile
-/// that the diagnosis kept (tests/sidecar_precedence.rs).
+/// that the diagnosis kept (tests/suite/sidecar_precedence.rs).
 pub const MIN_SPAN_SHAFT_REVS: f64 = 2.0;
 
 /// Half-power point of the angle-domain low-pass of the non-synchronous
@@ -68,10 +68,10 @@ pub const MIN_SPAN_SHAFT_REVS: f64 = 2.0;
 /// (0.37-0.5 Hz at 30-40 r/min) is the band margin the tracker had before
 /// it tracked non-synchronous changes, kept as the bandwidth: the speed
 /// noise grows as its 3/2 power (a derivative of band-limited phase
-/// noise). Measured on the wobble rows of tests/detection_rates.rs (N=50):
+/// noise). Measured on the wobble rows of tests/suite/detection_rates.rs (N=50):
 /// 0.3, 0.5, 0.75 and 1.0 orders give 26, 22, 14 and 14 % false alarms
 /// with a wobble alone, 28, 24, 22 and 24 % with every confounder; 1.0
-/// doubles a ramp's speed error (tests/tracking_estimate.rs) over 0.75.
+/// doubles a ramp's speed error (tests/suite/tracking_estimate.rs) over 0.75.
 pub const TRACK_HALF_POWER_ORDERS: f64 = 0.75;
 
 /// Lowest order of each shaft that the synchronous fit takes out of the
@@ -90,7 +90,7 @@ pub const MIN_FITTED_SHAFT_ORDER: f64 = 3.0;
 /// does not eat a fault's comb. With every order fitted, a wobble near a
 /// shaft harmonic inside the tracked band (the output shaft's 0.31 and
 /// 0.63 input orders, the intermediate's 0.42) was fitted as synchronous
-/// and left in the signal, and read as a fault: tests/detection_rates.rs,
+/// and left in the signal, and read as a fault: tests/suite/detection_rates.rs,
 /// healthy wobble row, N = 50, 14 % false alarms; with this bound 2 %
 /// (orders 3 and up without it: 8 %; no fit at all: 2 %), the fault rows
 /// with a wobble or ramp within 2 of 50 of before. A fault's own orders

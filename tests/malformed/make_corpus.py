@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Writes the malformed-input corpus replayed by tests/recording_malformed.rs.
+"""Writes the malformed-input corpus replayed by tests/suite/recording_malformed.rs.
 
 Run from this folder: python3 make_corpus.py. Each file's expected error
 (line or sample, and a message fragment) is in manifest.tsv. Uses only the
