@@ -17,7 +17,7 @@
 //! ([`TiledOrbit::walker`]). The same check as the full forcing period's
 //! (`simulate::observe_on_grid_periodic`), applied piecewise: the result
 //! differs from a full integration by the integrator's error plus at most
-//! the tolerance (tests/model_tiled.rs measures it against rtol 1e-10).
+//! the tolerance (tests/suite/model_tiled.rs measures it against rtol 1e-10).
 //! The project's validation does the same for its simulations
 //! (`diagnose::windowed`).
 //!
