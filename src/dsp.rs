@@ -379,16 +379,27 @@ impl Biquad {
 }
 
 /// Band-limited interpolation of `x` onto a grid `factor` times finer
-/// (`fwd` of `x.len()` points, `inv` of `factor` times that): the line through the first and last samples is removed (so that
-/// the periodic extension the FFT assumes has no step at the wrap, whose
-/// ringing would spread over the band), the spectrum zero-padded, inverted
-/// and the line added back (exact on any grid).
+/// (`fwd` and `inv` both of `x.len()` points): point `factor * i + p` of the
+/// result is the record's band-limited interpolant at position
+/// `i + p / factor`. The line through the first and last samples is removed
+/// first (so that the periodic extension the FFT assumes has no step at the
+/// wrap, whose ringing would spread over the band) and added back after
+/// (exact on any grid).
+///
+/// Polyphase: phase `p` is the inverse transform of the spectrum delayed by
+/// `-p / factor` samples (bin `k` times `e^{2 pi i k p / (factor n)}`; the
+/// Nyquist bin, the cosine at fs/2, becomes `X_N cos(pi p / factor)`),
+/// which equals zero-padding the spectrum to `factor n` points and inverting
+/// that, but reuses the record's own `n`-point plans (a fresh process would
+/// otherwise compute the twiddles of a `factor n`-point plan, 2-3 ms at
+/// 102,400 points) and needs no `factor n`-point complex buffer.
 pub fn upsample_band_limited(
     x: &[f64],
     factor: usize,
     fwd: &dyn realfft::RealToComplex<f64>,
     inv: &dyn realfft::ComplexToReal<f64>,
 ) -> Vec<f64> {
+    use rustfft::num_complex::Complex;
     let n = x.len();
     let k = factor;
     let (a, b) = (x[0], x[n - 1]);
@@ -401,20 +412,42 @@ pub fn upsample_band_limited(
     let mut spec = fwd.make_output_vec();
     fwd.process(&mut d, &mut spec)
         .expect("buffer lengths come from the plan");
-    let mut padded = inv.make_input_vec();
     let scale = 1.0 / n as f64;
-    for (p, c) in padded.iter_mut().zip(&spec) {
-        *p = c * scale;
+    spec.iter_mut().for_each(|c| *c *= scale);
+    spec[0].im = 0.0;
+    let nyquist = n.is_multiple_of(2).then(|| spec[n / 2].re);
+    // One fine step's delay per bin: w_k = e^{2 pi i k / (factor n)}.
+    let step_rad = std::f64::consts::TAU / (k * n) as f64;
+    let w: Vec<Complex<f64>> = (0..spec.len())
+        .map(|j| {
+            let (s, c) = (step_rad * j as f64).sin_cos();
+            Complex::new(c, s)
+        })
+        .collect();
+    let mut y = vec![0.0; k * n];
+    let mut phase_spec = spec.clone();
+    let mut rotation = vec![Complex::new(1.0, 0.0); spec.len()];
+    let mut phase_out = inv.make_output_vec();
+    for p in 0..k {
+        if p > 0 {
+            rotation.iter_mut().zip(&w).for_each(|(r, w)| *r *= w);
+        }
+        for ((q, c), r) in phase_spec.iter_mut().zip(&spec).zip(&rotation) {
+            *q = c * r;
+        }
+        phase_spec[0].im = 0.0;
+        if let Some(x_n) = nyquist {
+            phase_spec[n / 2] = Complex::new(
+                x_n * (std::f64::consts::PI * p as f64 / k as f64).cos(),
+                0.0,
+            );
+        }
+        inv.process(&mut phase_spec, &mut phase_out)
+            .expect("buffer lengths come from the plan");
+        for (i, v) in phase_out.iter().enumerate() {
+            y[k * i + p] = *v;
+        }
     }
-    if n.is_multiple_of(2) {
-        // The Nyquist bin is the cosine at fs/2, split between +-fs/2 once
-        // the grid is finer.
-        padded[n / 2] *= 0.5;
-    }
-    padded[0].im = 0.0;
-    let mut y = inv.make_output_vec();
-    inv.process(&mut padded, &mut y)
-        .expect("buffer lengths come from the plan");
     let step = slope / k as f64;
     for (i, v) in y.iter_mut().enumerate() {
         *v += a + step * i as f64;
@@ -422,53 +455,119 @@ pub fn upsample_band_limited(
     y
 }
 
-/// FFT plans cached per thread. rustfft's planners keep the plans (and
+/// FFT plans cached for the process. rustfft's planners keep the plans (and
 /// their twiddle tables, one `sin_cos` per point) they made, but only for
 /// as long as the planner lives: the evidence kinds and the tracker each
 /// made a planner per call, so every diagnosis recomputed the twiddles of
 /// every size (11 % of the spectrum path's time in `sincos`). These
-/// handles plan through one planner per thread instead; a plan depends on
-/// its size only, so results are unchanged bit for bit. The cache grows
-/// with the distinct sizes a thread meets (a batch of recordings of one
-/// length reuses them).
+/// handles plan through one planner per process instead (behind a mutex
+/// held only while planning: the threads of a parallel stage share the
+/// tables rather than each computing its own); a plan depends on its size
+/// only, so results are unchanged bit for bit. The cache grows with the
+/// distinct sizes the process meets (a batch of recordings of one length
+/// reuses them).
 pub mod plans {
     use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
     use rustfft::{Fft, FftPlanner};
-    use std::cell::RefCell;
-    use std::sync::Arc;
+    use std::sync::{Arc, LazyLock, Mutex, PoisonError};
 
-    thread_local! {
-        static REAL: RefCell<RealFftPlanner<f64>> = RefCell::new(RealFftPlanner::new());
-        static COMPLEX: RefCell<FftPlanner<f64>> = RefCell::new(FftPlanner::new());
+    static REAL: LazyLock<Mutex<RealFftPlanner<f64>>> =
+        LazyLock::new(|| Mutex::new(RealFftPlanner::new()));
+    static COMPLEX: LazyLock<Mutex<FftPlanner<f64>>> =
+        LazyLock::new(|| Mutex::new(FftPlanner::new()));
+
+    /// The planner, also after a panic in another thread while it planned
+    /// (the planner's caches are only ever added to, whole).
+    fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+        m.lock().unwrap_or_else(PoisonError::into_inner)
     }
 
-    /// Real-to-complex and complex-to-real plans from the thread's cache.
+    /// Real-to-complex and complex-to-real plans from the process's cache.
     #[derive(Debug, Default, Clone, Copy)]
     pub struct RealPlans;
 
     impl RealPlans {
         /// Forward real FFT of `len` points.
         pub fn plan_fft_forward(&mut self, len: usize) -> Arc<dyn RealToComplex<f64>> {
-            REAL.with(|p| p.borrow_mut().plan_fft_forward(len))
+            lock(&REAL).plan_fft_forward(len)
         }
         /// Inverse real FFT of `len` points.
         pub fn plan_fft_inverse(&mut self, len: usize) -> Arc<dyn ComplexToReal<f64>> {
-            REAL.with(|p| p.borrow_mut().plan_fft_inverse(len))
+            lock(&REAL).plan_fft_inverse(len)
         }
     }
 
-    /// Complex plans from the thread's cache.
+    /// Complex plans from the process's cache.
     #[derive(Debug, Default, Clone, Copy)]
     pub struct ComplexPlans;
 
     impl ComplexPlans {
         /// Forward complex FFT of `len` points.
         pub fn plan_fft_forward(&mut self, len: usize) -> Arc<dyn Fft<f64>> {
-            COMPLEX.with(|p| p.borrow_mut().plan_fft_forward(len))
+            lock(&COMPLEX).plan_fft_forward(len)
         }
         /// Inverse complex FFT of `len` points.
         pub fn plan_fft_inverse(&mut self, len: usize) -> Arc<dyn Fft<f64>> {
-            COMPLEX.with(|p| p.borrow_mut().plan_fft_inverse(len))
+            lock(&COMPLEX).plan_fft_inverse(len)
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The trigonometric interpolant of a detrended record, summed directly
+    /// (the DFT by definition, Nyquist term as a cosine): the reference for
+    /// [`upsample_band_limited`]'s polyphase transforms.
+    fn direct_interpolant(x: &[f64], t: f64) -> f64 {
+        let n = x.len();
+        let (a, b) = (x[0], x[n - 1]);
+        let slope = (b - a) / (n - 1) as f64;
+        let d: Vec<f64> = (0..n).map(|i| x[i] - a - slope * i as f64).collect();
+        let tau = std::f64::consts::TAU;
+        let mut v = 0.0;
+        for k in 0..=n / 2 {
+            let (mut re, mut im) = (0.0, 0.0);
+            for (i, di) in d.iter().enumerate() {
+                let ph = -tau * (k * i) as f64 / n as f64;
+                re += di * ph.cos();
+                im += di * ph.sin();
+            }
+            let ph = tau * k as f64 * t / n as f64;
+            let term = re * ph.cos() - im * ph.sin();
+            let weight = if k == 0 || (n % 2 == 0 && k == n / 2) {
+                1.0
+            } else {
+                2.0
+            };
+            v += weight * term / n as f64;
+        }
+        v + a + slope * t
+    }
+
+    #[test]
+    fn polyphase_upsampling_equals_the_direct_interpolant() {
+        for (n, factor) in [(24usize, 4usize), (25, 4), (16, 3), (30, 8)] {
+            let x: Vec<f64> = (0..n)
+                .map(|i| (0.7 * i as f64).sin() + 0.1 * (i * i % 7) as f64 + 0.05 * i as f64)
+                .collect();
+            let mut planner = plans::RealPlans;
+            let fwd = planner.plan_fft_forward(n);
+            let inv = planner.plan_fft_inverse(n);
+            let y = upsample_band_limited(&x, factor, &*fwd, &*inv);
+            assert_eq!(y.len(), factor * n);
+            for (j, v) in y.iter().enumerate() {
+                let want = direct_interpolant(&x, j as f64 / factor as f64);
+                assert!(
+                    (v - want).abs() < 1e-10,
+                    "n {n} factor {factor} point {j}: {v} vs {want}"
+                );
+            }
+            // On the record's own points it returns the record.
+            for (i, xi) in x.iter().enumerate() {
+                assert!((y[factor * i] - xi).abs() < 1e-10);
+            }
         }
     }
 }

@@ -16,7 +16,6 @@
 //!   `nperseg = 256`, 50 % overlap, constant detrend, density scaling,
 //!   one-sided, mean over segments), in (unit)^2/Hz.
 
-use realfft::RealFftPlanner;
 use rustfft::num_complex::Complex;
 use serde::Serialize;
 use std::collections::HashMap;
@@ -359,7 +358,8 @@ type CachedWindow = (Arc<[f64]>, f64);
 /// assert!((s.values[128] - 3.0).abs() < 1e-9); // 64 Hz at 0.5 Hz per bin
 /// ```
 pub struct SpectrumPlanner {
-    real: RealFftPlanner<f64>,
+    /// Plans from the process's cache ([`crate::dsp::plans`]).
+    real: crate::dsp::plans::RealPlans,
     /// Window coefficients and their sum, per window and length.
     windows: HashMap<(Window, usize), CachedWindow>,
     time: Vec<f64>,
@@ -400,7 +400,7 @@ impl SpectrumPlanner {
     /// A planner with no plans yet.
     pub fn new() -> Self {
         Self {
-            real: RealFftPlanner::new(),
+            real: crate::dsp::plans::RealPlans,
             windows: HashMap::new(),
             time: Vec::new(),
             freq: Vec::new(),

@@ -880,11 +880,20 @@ pub fn diagnose_with(
         tracking_error_band_hz,
         faithful_band_hz,
     };
-    let (mut evidence, stage_modulation) = comb_evidence(&input, &specs, &options.comb);
+    // The kinds are independent given the input: computed side by side
+    // (each is deterministic, so the result does not depend on the
+    // threads).
+    let ((mut evidence, stage_modulation), time_domain) = rayon::join(
+        || comb_evidence(&input, &specs, &options.comb),
+        || {
+            options
+                .time_domain_evidence
+                .then(|| time_domain_evidence(&input))
+        },
+    );
     let mut discounted = discounts.items;
     let mut diagnostic_evidence = Vec::new();
-    if options.time_domain_evidence {
-        let (more, reported, seen) = time_domain_evidence(&input);
+    if let Some((more, reported, seen)) = time_domain {
         evidence.extend(more);
         diagnostic_evidence = reported;
         discounted.extend(seen);
@@ -973,14 +982,20 @@ pub fn diagnose_with(
 /// Student-t null on ln FM4 is still loose in its tail: 5 of 2400 items
 /// below 1e-3 where 2.4 are expected), and what the envelope discounted.
 fn time_domain_evidence(input: &EvidenceInput) -> (Vec<Evidence>, Vec<Evidence>, Vec<Discounted>) {
-    let (tsa, demod) = crate::evidence::demod::tsa_and_demod_evidence(
-        input,
-        &crate::evidence::tsa::TsaEvidenceOptions::default(),
-        &crate::evidence::demod::DemodOptions::default(),
-    );
-    let (envelope, discounted) = crate::evidence::envelope::envelope_evidence(
-        input,
-        &crate::evidence::envelope::EnvelopeOptions::default(),
+    let ((tsa, demod), (envelope, discounted)) = rayon::join(
+        || {
+            crate::evidence::demod::tsa_and_demod_evidence(
+                input,
+                &crate::evidence::tsa::TsaEvidenceOptions::default(),
+                &crate::evidence::demod::DemodOptions::default(),
+            )
+        },
+        || {
+            crate::evidence::envelope::envelope_evidence(
+                input,
+                &crate::evidence::envelope::EnvelopeOptions::default(),
+            )
+        },
     );
     let mut fused = envelope;
     fused.extend(demod);

@@ -374,17 +374,28 @@ pub fn tsa_and_demod_evidence(
     tsa: &super::tsa::TsaEvidenceOptions,
     demod: &DemodOptions,
 ) -> (Vec<Evidence>, Vec<Evidence>) {
-    let mut planner = crate::dsp::plans::ComplexPlans;
+    use rayon::prelude::*;
     let (mut t, mut d) = (Vec::new(), Vec::new());
     let Some(up) = Upsampled::new(input) else {
         return (t, d);
     };
-    for s in &input.kinematics.shafts {
-        let Some(spec) = order_spectra_from(input, &up, &s.shaft, &tsa.orders) else {
-            continue;
-        };
-        t.extend(super::tsa::tsa_item(input, &spec, &mut planner));
-        d.extend(demod_items(input, &spec, demod, &mut planner));
+    // Shafts side by side, collected in shaft order.
+    let per_shaft: Vec<_> = input
+        .kinematics
+        .shafts
+        .par_iter()
+        .map(|s| {
+            let mut planner = crate::dsp::plans::ComplexPlans;
+            let spec = order_spectra_from(input, &up, &s.shaft, &tsa.orders)?;
+            Some((
+                super::tsa::tsa_item(input, &spec, &mut planner),
+                demod_items(input, &spec, demod, &mut planner),
+            ))
+        })
+        .collect();
+    for (ti, di) in per_shaft.into_iter().flatten() {
+        t.extend(ti);
+        d.extend(di);
     }
     (t, d)
 }

@@ -6,7 +6,8 @@
 //! For shaft `s` (rate `f_s`, `S = fs / f_s` samples per revolution) the
 //! first `R = floor((N - 4) / S)` complete revolutions of every axis are
 //! resampled onto `M` points per revolution (the smallest 5-smooth even
-//! number `>= S`, so nothing is decimated) by cubic convolution. The
+//! number `>= S`, so nothing is decimated) by six-point Lagrange
+//! interpolation on a band-limited finer grid (below). The
 //! regular part of the time-synchronous average (the mean, shaft orders
 //! `1..=3`, the mesh harmonics of the gears on the shaft and their
 //! first-order sidebands, and every other known line at a whole order) is
@@ -44,8 +45,8 @@
 //! with mains (the mains lines' images). So every channel is first
 //! interpolated band-limited onto a grid [`UPSAMPLE_FACTOR`] times finer
 //! (FFT zero-padding, exact for the record's periodic extension; its end
-//! points joined by removing a line), where the cubic kernel's images are
-//! at most -67 dB.
+//! points joined by removing a line), where the six-point Lagrange
+//! kernel's images are at most -76.5 dB ([`UPSAMPLE_FACTOR`]).
 //! Orders near strong lines that are not synchronous with the shaft (other
 //! shafts' sidebands, mains, discounted tones) are left out of every offset
 //! alike ([`OrderSpectra::free`]; every mains harmonic present is, even
@@ -93,18 +94,21 @@ use statrs::distribution::{ContinuousCDF, Normal, StudentsT};
 pub const MIN_REVOLUTIONS: usize = 4;
 
 /// Factor by which every channel is first interpolated band-limited (FFT
-/// zero-padding) before the cubic convolution that resamples it to each
-/// shaft's angle (module docs, "Resampling"). Keys' cubic kernel images a
-/// line at `nu` cycles per sample of the grid it reads to `1 - nu` with
-/// relative amplitude `|H(1 - nu) / H(nu)|`: -8 dB at `nu = 0.4` (200 Hz at
-/// 512 Hz, read directly), -67 dB at `nu = 0.45 / 8` (the anti-alias edge
-/// on the 8 times finer grid), -83 dB at `0.45 / 16`. When the shaft's
-/// period is within a bin of a whole number of grid points, the image is
-/// synchronous and lands in the average, not in the surrogates; at 8 it
-/// stays under the noise of any line less than 67 dB over the per-bin
-/// noise, where 16 would double the cost (one inverse FFT of `8 N` points
-/// per axis, shared by every shaft).
-pub const UPSAMPLE_FACTOR: usize = 8;
+/// zero-padding) before the six-point Lagrange interpolation that resamples
+/// it to each shaft's angle (module docs, "Resampling"). An interpolation
+/// kernel reading a line at `nu` cycles per sample of its grid images it to
+/// `m -+ nu` (`m = 1, 2, ...`) with relative amplitude `|H(m -+ nu) / H(nu)|`.
+/// Keys' cubic kernel read on the record's own grid gives -8 dB at
+/// `nu = 0.4` (200 Hz at 512 Hz); at the anti-alias edge 0.45 of the record's
+/// Nyquist, the worst image is -67 dB for Keys' kernel on an 8x grid, -47 dB
+/// for it on a 4x grid and -76.5 dB for the six-point Lagrange kernel on a
+/// 4x grid (`scripts/interpolation_images.py`). When the shaft's period is
+/// within a bin of a whole number of grid points, the image is synchronous
+/// and lands in the average, not in the surrogates: at -76 dB it stays under
+/// the noise of any line less than 76 dB over the per-bin noise. The 4x grid
+/// with six taps costs one inverse FFT of `4 N` points per axis (shared by
+/// every shaft), half the 8x grid's, and rejects images 9 dB better.
+pub const UPSAMPLE_FACTOR: usize = 4;
 
 /// Fraction of the resampled record tapered (half at each end) by the Tukey
 /// window before the order transform. The taper makes the leakage of a
@@ -234,22 +238,40 @@ fn smooth_at_least(n: usize) -> usize {
     }
 }
 
-/// Value at fractional position `t` (`1 <= t <= n - 3`) by cubic
-/// convolution (Keys 1981, `a = -1/2`: the Catmull-Rom kernel, exact for
-/// quadratics). Hand-written: four taps. Read on the grid
-/// [`UPSAMPLE_FACTOR`] times finer than the record's: the nulls *do*
-/// depend on its accuracy (module docs, "Resampling").
+/// Value at fractional position `t` (`2 <= t <= n - 4`) by six-point
+/// Lagrange interpolation (the degree-5 polynomial through samples
+/// `floor(t) - 2 ..= floor(t) + 3`: exact for quintics). Hand-written: six
+/// taps with constant denominators, no crate does this on a slice. Read on
+/// the grid [`UPSAMPLE_FACTOR`] times finer than the record's: the nulls
+/// *do* depend on its accuracy (module docs, "Resampling").
 #[inline(always)]
-fn cubic_at(x: &[f64], t: f64) -> f64 {
+fn lagrange6_at(x: &[f64], t: f64) -> f64 {
     let i = t as usize;
     let u = t - i as f64;
-    let u2 = u * u;
-    let u3 = u2 * u;
-    let wm = 0.5 * (-u3 + 2.0 * u2 - u);
-    let w0 = 0.5 * (3.0 * u3 - 5.0 * u2 + 2.0);
-    let w1 = 0.5 * (-3.0 * u3 + 4.0 * u2 + u);
-    let w2 = 0.5 * (u3 - u2);
-    wm * x[i - 1] + w0 * x[i] + w1 * x[i + 1] + w2 * x[i + 2]
+    // d[k] = u - node, nodes -2..=3; w_m = prod_{k != m} d_k / prod_{k != m} (m - k).
+    let d = [u + 2.0, u + 1.0, u, u - 1.0, u - 2.0, u - 3.0];
+    let mut left = [1.0; 6];
+    for k in 1..6 {
+        left[k] = left[k - 1] * d[k - 1];
+    }
+    let mut right = [1.0; 6];
+    for k in (0..5).rev() {
+        right[k] = right[k + 1] * d[k + 1];
+    }
+    const INV_DENOM: [f64; 6] = [
+        -1.0 / 120.0,
+        1.0 / 24.0,
+        -1.0 / 12.0,
+        1.0 / 12.0,
+        -1.0 / 24.0,
+        1.0 / 120.0,
+    ];
+    let taps = &x[i - 2..i + 4];
+    let mut v = 0.0;
+    for m in 0..6 {
+        v += left[m] * right[m] * INV_DENOM[m] * taps[m];
+    }
+    v
 }
 
 /// Known lines in Hz for the evidence of every shaft: shaft harmonics
@@ -328,10 +350,11 @@ impl Upsampled {
         }
         let mut planner = crate::dsp::plans::RealPlans;
         let fwd = planner.plan_fft_forward(n);
-        let inv = planner.plan_fft_inverse(n * UPSAMPLE_FACTOR);
+        let inv = planner.plan_fft_inverse(n);
+        use rayon::prelude::*;
         let channels = input
             .channels
-            .iter()
+            .par_iter()
             .map(|c| crate::dsp::upsample_band_limited(&c[..n], UPSAMPLE_FACTOR, &*fwd, &*inv))
             .collect();
         Some(Self {
@@ -447,7 +470,7 @@ pub fn order_spectra_from(
     let kf = UPSAMPLE_FACTOR as f64;
     for x in &up.channels {
         for (i, v) in resampled.iter_mut().enumerate() {
-            *v = cubic_at(x, kf * (1.0 + i as f64 * step));
+            *v = lagrange6_at(x, kf * (1.0 + i as f64 * step));
         }
         avg.iter_mut().for_each(|v| *v = 0.0);
         for rev in resampled.chunks_exact(m) {
@@ -765,38 +788,58 @@ mod tests {
     }
 
     #[test]
-    fn cubic_convolution_is_exact_for_quadratics() {
-        let x: Vec<f64> = (0..10).map(|i| (i * i) as f64 - 3.0 * i as f64).collect();
-        for t in [1.0, 1.25, 3.5, 6.9] {
-            let want = t * t - 3.0 * t;
-            assert!((cubic_at(&x, t) - want).abs() < 1e-12, "t {t}");
+    fn lagrange_interpolation_is_exact_for_quintics() {
+        let p = |t: f64| t.powi(5) - 4.0 * t.powi(3) + 2.0 * t - 7.0;
+        let x: Vec<f64> = (0..12).map(|i| p(i as f64)).collect();
+        for t in [2.0, 2.25, 3.5, 6.9, 7.999] {
+            let want = p(t);
+            let got = lagrange6_at(&x, t);
+            assert!(
+                (got - want).abs() < 1e-9 * want.abs().max(1.0),
+                "t {t}: {got} vs {want}"
+            );
         }
     }
 
     #[test]
-    fn upsampled_tone_is_band_limited_and_its_cubic_reading_has_no_image() {
-        // A tone at 0.4 cycles per sample (200 Hz at 512 Hz), off the
-        // FFT grid, on a drift: the fine grid matches it away from the
-        // ends, and the cubic reading between fine points is within Keys'
-        // error there (-67 dB at 0.45 / 8; the direct reading's is -8 dB).
+    fn upsampled_tone_is_band_limited_and_its_lagrange_reading_has_no_image() {
+        // A tone at 0.4 cycles per sample (200 Hz at 512 Hz), off the FFT
+        // grid, on a drift: the fine grid matches it away from the ends,
+        // and the six-point reading between fine points is within the
+        // kernel's error there (-76.5 dB at 0.45 / 4, so 1.5e-4 of the
+        // amplitude; the direct cubic reading's is -8 dB).
         let n = 4096;
         let f = 0.4 + 0.37 / n as f64;
         let truth = |t: f64| (std::f64::consts::TAU * f * t + 0.3).cos() + 1e-3 * t;
         let x: Vec<f64> = (0..n).map(|i| truth(i as f64)).collect();
         let mut planner = crate::dsp::plans::RealPlans;
         let fwd = planner.plan_fft_forward(n);
-        let inv = planner.plan_fft_inverse(n * UPSAMPLE_FACTOR);
+        let inv = planner.plan_fft_inverse(n);
         let y = crate::dsp::upsample_band_limited(&x, UPSAMPLE_FACTOR, &*fwd, &*inv);
         let k = UPSAMPLE_FACTOR as f64;
-        let (mut fine, mut cubic_fine, mut cubic_direct) = (0.0f64, 0.0f64, 0.0f64);
+        let cubic_direct_at = |t: f64| {
+            let i = t as usize;
+            let u = t - i as f64;
+            let (u2, u3) = (u * u, u * u * u);
+            0.5 * (-u3 + 2.0 * u2 - u) * x[i - 1]
+                + 0.5 * (3.0 * u3 - 5.0 * u2 + 2.0) * x[i]
+                + 0.5 * (-3.0 * u3 + 4.0 * u2 + u) * x[i + 1]
+                + 0.5 * (u3 - u2) * x[i + 2]
+        };
+        let (mut fine, mut lagrange_fine, mut cubic_direct) = (0.0f64, 0.0f64, 0.0f64);
         for i in n / 4..3 * n / 4 {
-            let t = i as f64 + 0.37;
-            fine = fine.max((y[i * UPSAMPLE_FACTOR] - truth(i as f64)).abs());
-            cubic_fine = cubic_fine.max((cubic_at(&y, k * t) - truth(t)).abs());
-            cubic_direct = cubic_direct.max((cubic_at(&x, t) - truth(t)).abs());
+            for frac in [0.037, 0.37, 0.61, 0.93] {
+                let t = i as f64 + frac;
+                fine = fine.max((y[i * UPSAMPLE_FACTOR] - truth(i as f64)).abs());
+                lagrange_fine = lagrange_fine.max((lagrange6_at(&y, k * t) - truth(t)).abs());
+                cubic_direct = cubic_direct.max((cubic_direct_at(t) - truth(t)).abs());
+            }
         }
         assert!(fine < 1e-3, "fine grid error {fine}");
-        assert!(cubic_fine < 2e-3, "cubic on the fine grid {cubic_fine}");
+        assert!(
+            lagrange_fine < 1e-3,
+            "Lagrange on the fine grid {lagrange_fine}"
+        );
         assert!(cubic_direct > 0.1, "direct cubic error {cubic_direct}");
     }
 

@@ -91,7 +91,7 @@ pub fn resample_channels<S: AsRef<[f64]>>(
     let k = RESAMPLE_UPSAMPLE_FACTOR;
     let mut planner = crate::dsp::plans::RealPlans;
     let fwd = planner.plan_fft_forward(n);
-    let inv = planner.plan_fft_inverse(n * k);
+    let inv = planner.plan_fft_inverse(n);
     Ok(channels
         .iter()
         .map(|c| {
