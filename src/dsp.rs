@@ -378,81 +378,115 @@ impl Biquad {
     }
 }
 
-/// Band-limited interpolation of `x` onto a grid `factor` times finer
-/// (`fwd` and `inv` both of `x.len()` points): point `factor * i + p` of the
-/// result is the record's band-limited interpolant at position
-/// `i + p / factor`. The line through the first and last samples is removed
-/// first (so that the periodic extension the FFT assumes has no step at the
-/// wrap, whose ringing would spread over the band) and added back after
-/// (exact on any grid).
+/// Band-limited interpolation onto a grid `factor` times finer, for records
+/// of `n` samples: point `factor * i + p` of [`Self::upsample`]'s result is
+/// the record's band-limited interpolant at position `i + p / factor`. The
+/// line through the first and last samples is removed first (so that the
+/// periodic extension the FFT assumes has no step at the wrap, whose
+/// ringing would spread over the band) and added back after (exact on any
+/// grid).
 ///
 /// Polyphase: phase `p` is the inverse transform of the spectrum delayed by
 /// `-p / factor` samples (bin `k` times `e^{2 pi i k p / (factor n)}`; the
 /// Nyquist bin, the cosine at fs/2, becomes `X_N cos(pi p / factor)`),
-/// which equals zero-padding the spectrum to `factor n` points and inverting
-/// that, but reuses the record's own `n`-point plans (a fresh process would
-/// otherwise compute the twiddles of a `factor n`-point plan, 2-3 ms at
-/// 102,400 points) and needs no `factor n`-point complex buffer.
-pub fn upsample_band_limited(
-    x: &[f64],
+/// which equals zero-padding the spectrum to `factor n` points and
+/// inverting that, but reuses the record's own `n`-point plans (a fresh
+/// process would otherwise compute the twiddles of a `factor n`-point plan,
+/// 2-3 ms at 102,400 points) and needs no `factor n`-point complex buffer.
+/// The phase rotations are computed once here and shared by every channel.
+pub struct BandLimitedUpsampler {
+    n: usize,
     factor: usize,
-    fwd: &dyn realfft::RealToComplex<f64>,
-    inv: &dyn realfft::ComplexToReal<f64>,
-) -> Vec<f64> {
-    use rustfft::num_complex::Complex;
-    let n = x.len();
-    let k = factor;
-    let (a, b) = (x[0], x[n - 1]);
-    let slope = (b - a) / (n - 1) as f64;
-    let mut d: Vec<f64> = x
-        .iter()
-        .enumerate()
-        .map(|(i, v)| v - a - slope * i as f64)
-        .collect();
-    let mut spec = fwd.make_output_vec();
-    fwd.process(&mut d, &mut spec)
-        .expect("buffer lengths come from the plan");
-    let scale = 1.0 / n as f64;
-    spec.iter_mut().for_each(|c| *c *= scale);
-    spec[0].im = 0.0;
-    let nyquist = n.is_multiple_of(2).then(|| spec[n / 2].re);
-    // One fine step's delay per bin: w_k = e^{2 pi i k / (factor n)}.
-    let step_rad = std::f64::consts::TAU / (k * n) as f64;
-    let w: Vec<Complex<f64>> = (0..spec.len())
-        .map(|j| {
-            let (s, c) = (step_rad * j as f64).sin_cos();
-            Complex::new(c, s)
-        })
-        .collect();
-    let mut y = vec![0.0; k * n];
-    let mut phase_spec = spec.clone();
-    let mut rotation = vec![Complex::new(1.0, 0.0); spec.len()];
-    let mut phase_out = inv.make_output_vec();
-    for p in 0..k {
-        if p > 0 {
-            rotation.iter_mut().zip(&w).for_each(|(r, w)| *r *= w);
+    fwd: std::sync::Arc<dyn realfft::RealToComplex<f64>>,
+    inv: std::sync::Arc<dyn realfft::ComplexToReal<f64>>,
+    /// Per phase `p >= 1`, the rotation of every bin (`n / 2 + 1` each).
+    rotations: Vec<Vec<rustfft::num_complex::Complex<f64>>>,
+}
+
+impl BandLimitedUpsampler {
+    /// Plans for records of `n >= 2` samples and a grid `factor >= 1` times finer.
+    pub fn new(n: usize, factor: usize) -> Self {
+        use rustfft::num_complex::Complex;
+        let mut planner = plans::RealPlans;
+        let fwd = planner.plan_fft_forward(n);
+        let inv = planner.plan_fft_inverse(n);
+        let bins = n / 2 + 1;
+        let step_rad = std::f64::consts::TAU / (factor * n) as f64;
+        let rotations = (1..factor)
+            .map(|p| {
+                (0..bins)
+                    .map(|k| {
+                        let (s, c) = (step_rad * (p * k) as f64).sin_cos();
+                        Complex::new(c, s)
+                    })
+                    .collect()
+            })
+            .collect();
+        Self {
+            n,
+            factor,
+            fwd,
+            inv,
+            rotations,
         }
-        for ((q, c), r) in phase_spec.iter_mut().zip(&spec).zip(&rotation) {
-            *q = c * r;
-        }
-        phase_spec[0].im = 0.0;
-        if let Some(x_n) = nyquist {
-            phase_spec[n / 2] = Complex::new(
-                x_n * (std::f64::consts::PI * p as f64 / k as f64).cos(),
-                0.0,
-            );
-        }
-        inv.process(&mut phase_spec, &mut phase_out)
+    }
+
+    /// `x` (of the planned length) on the finer grid, `factor * n` points.
+    ///
+    /// # Panics
+    /// When `x.len()` is not the planned length (a programming error).
+    pub fn upsample(&self, x: &[f64]) -> Vec<f64> {
+        use rustfft::num_complex::Complex;
+        let (n, k) = (self.n, self.factor);
+        assert_eq!(x.len(), n, "record length differs from the plan's");
+        let (a, b) = (x[0], x[n - 1]);
+        let slope = (b - a) / (n - 1) as f64;
+        let mut d: Vec<f64> = x
+            .iter()
+            .enumerate()
+            .map(|(i, v)| v - a - slope * i as f64)
+            .collect();
+        let mut spec = self.fwd.make_output_vec();
+        self.fwd
+            .process(&mut d, &mut spec)
             .expect("buffer lengths come from the plan");
-        for (i, v) in phase_out.iter().enumerate() {
-            y[k * i + p] = *v;
+        let scale = 1.0 / n as f64;
+        spec.iter_mut().for_each(|c| *c *= scale);
+        spec[0].im = 0.0;
+        let nyquist = n.is_multiple_of(2).then(|| spec[n / 2].re);
+        let mut y = vec![0.0; k * n];
+        let mut phase_spec = spec.clone();
+        let mut phase_out = self.inv.make_output_vec();
+        for p in 0..k {
+            match p {
+                0 => phase_spec.copy_from_slice(&spec),
+                _ => {
+                    for ((q, c), r) in phase_spec.iter_mut().zip(&spec).zip(&self.rotations[p - 1])
+                    {
+                        *q = c * r;
+                    }
+                }
+            }
+            phase_spec[0].im = 0.0;
+            if let Some(x_n) = nyquist {
+                phase_spec[n / 2] = Complex::new(
+                    x_n * (std::f64::consts::PI * p as f64 / k as f64).cos(),
+                    0.0,
+                );
+            }
+            self.inv
+                .process(&mut phase_spec, &mut phase_out)
+                .expect("buffer lengths come from the plan");
+            for (i, v) in phase_out.iter().enumerate() {
+                y[k * i + p] = *v;
+            }
         }
+        let step = slope / k as f64;
+        for (i, v) in y.iter_mut().enumerate() {
+            *v += a + step * i as f64;
+        }
+        y
     }
-    let step = slope / k as f64;
-    for (i, v) in y.iter_mut().enumerate() {
-        *v += a + step * i as f64;
-    }
-    y
 }
 
 /// FFT plans cached for the process. rustfft's planners keep the plans (and
@@ -519,7 +553,7 @@ mod tests {
 
     /// The trigonometric interpolant of a detrended record, summed directly
     /// (the DFT by definition, Nyquist term as a cosine): the reference for
-    /// [`upsample_band_limited`]'s polyphase transforms.
+    /// [`BandLimitedUpsampler`]'s polyphase transforms.
     fn direct_interpolant(x: &[f64], t: f64) -> f64 {
         let n = x.len();
         let (a, b) = (x[0], x[n - 1]);
@@ -536,7 +570,7 @@ mod tests {
             }
             let ph = tau * k as f64 * t / n as f64;
             let term = re * ph.cos() - im * ph.sin();
-            let weight = if k == 0 || (n % 2 == 0 && k == n / 2) {
+            let weight = if k == 0 || (n.is_multiple_of(2) && k == n / 2) {
                 1.0
             } else {
                 2.0
@@ -552,10 +586,7 @@ mod tests {
             let x: Vec<f64> = (0..n)
                 .map(|i| (0.7 * i as f64).sin() + 0.1 * (i * i % 7) as f64 + 0.05 * i as f64)
                 .collect();
-            let mut planner = plans::RealPlans;
-            let fwd = planner.plan_fft_forward(n);
-            let inv = planner.plan_fft_inverse(n);
-            let y = upsample_band_limited(&x, factor, &*fwd, &*inv);
+            let y = BandLimitedUpsampler::new(n, factor).upsample(&x);
             assert_eq!(y.len(), factor * n);
             for (j, v) in y.iter().enumerate() {
                 let want = direct_interpolant(&x, j as f64 / factor as f64);

@@ -329,6 +329,47 @@ fn mark_bands(mask: &mut [bool], df_hz: f64, bands_hz: &[(f64, f64)]) {
 
 /// Hann amplitude spectra of `channels` at `fs` (signal units), per
 /// channel of `recording` (named in the error).
+/// Per axis the Hann amplitude spectrum and the envelope's amplitude
+/// spectrum, from one FFT each ([`SpectrumPlanner::hann_amplitude_and_envelope_into`]),
+/// the axes side by side (each thread with its own planner; the FFT plans
+/// are shared, so the result does not depend on the threads).
+#[allow(clippy::type_complexity)]
+fn amplitude_and_envelope_spectra<S: AsRef<[f64]> + Sync>(
+    recording: &Recording,
+    channels: &[S],
+    fs: f64,
+) -> Result<(Vec<Vec<f64>>, Vec<Vec<f64>>), DiagnoseError> {
+    use rayon::prelude::*;
+    thread_local! {
+        static AXIS_PLANNER: std::cell::RefCell<SpectrumPlanner> =
+            std::cell::RefCell::new(SpectrumPlanner::new());
+    }
+    let per_axis: Vec<(Vec<f64>, Vec<f64>)> = recording
+        .channels
+        .par_iter()
+        .zip(channels.par_iter())
+        .map(|(c, x)| {
+            let (mut amplitude, mut envelope) = (Vec::new(), Vec::new());
+            AXIS_PLANNER
+                .with(|p| {
+                    p.borrow_mut().hann_amplitude_and_envelope_into(
+                        x.as_ref(),
+                        fs,
+                        &mut amplitude,
+                        &mut envelope,
+                    )
+                })
+                .map_err(|e| DiagnoseError::Spectrum {
+                    source_name: recording.source.clone(),
+                    channel: c.name.clone(),
+                    source: e,
+                })?;
+            Ok((amplitude, envelope))
+        })
+        .collect::<Result<_, DiagnoseError>>()?;
+    Ok(per_axis.into_iter().unzip())
+}
+
 fn hann_amplitude_spectra<S: AsRef<[f64]>>(
     recording: &Recording,
     channels: &[S],
@@ -638,10 +679,11 @@ pub fn diagnose_with(
     // rest of the pipeline sees instead. A given speed is that mean
     // (the nominal); without one the spectrum's speed search is narrowed
     // around the mean. A profile that does not vary changes nothing.
-    let profile = match tacho_profile {
-        Some(p) => Some(p),
-        None if options.speed_tracking == SpeedTracking::Auto => {
-            let est = crate::tracking::estimate_profile(
+    // Beside the profile's estimate, the spectra of the recording as it
+    // is: what the rest sees unless the profile varies (the common case).
+    let (estimated, as_recorded) = rayon::join(
+        || match (&tacho_profile, options.speed_tracking) {
+            (None, SpeedTracking::Auto) => Some(crate::tracking::estimate_profile(
                 &signals,
                 fs,
                 gearbox,
@@ -650,7 +692,15 @@ pub fn diagnose_with(
                     search_rpm: options.speed_search_rpm,
                 },
                 &source_name,
-            )?;
+            )),
+            _ => None,
+        },
+        || amplitude_and_envelope_spectra(recording, &signals, fs),
+    );
+    let profile = match tacho_profile {
+        Some(p) => Some(p),
+        None if options.speed_tracking == SpeedTracking::Auto => {
+            let est = estimated.expect("estimated when tracking is automatic")?;
             match (est, options.input_speed_rpm) {
                 (Some(p), Some(given)) if !p.varies => {
                     Some(crate::tracking::SpeedProfile::constant(
@@ -736,7 +786,7 @@ pub fn diagnose_with(
         _ => (Vec::new(), Vec::new()),
     };
     let tracked_options;
-    let (signals, options) = match (&profile, resampled) {
+    let (signals, options, (axes, mut env_axes)) = match (&profile, resampled) {
         (Some(p), Some(resampled)) => {
             tracked_options = DiagnoseOptions {
                 speed_search_rpm: match options.input_speed_rpm {
@@ -750,26 +800,11 @@ pub fn diagnose_with(
             };
             let signals: Vec<std::borrow::Cow<[f64]>> =
                 resampled.into_iter().map(std::borrow::Cow::Owned).collect();
-            (signals, &tracked_options)
+            let spectra = amplitude_and_envelope_spectra(recording, &signals, fs)?;
+            (signals, &tracked_options, spectra)
         }
-        (_, _) => (signals, options),
+        (_, _) => (signals, options, as_recorded?),
     };
-    let spectrum_err = |c: &str, source| DiagnoseError::Spectrum {
-        source_name: recording.source.clone(),
-        channel: c.to_string(),
-        source,
-    };
-    // Per axis the amplitude spectrum and the envelope's, from one FFT.
-    let mut axes = Vec::with_capacity(signals.len());
-    let mut env_axes = Vec::with_capacity(signals.len());
-    for (c, x) in recording.channels.iter().zip(&signals) {
-        let (mut amplitude, mut envelope) = (Vec::new(), Vec::new());
-        planner
-            .hann_amplitude_and_envelope_into(x, fs, &mut amplitude, &mut envelope)
-            .map_err(|e| spectrum_err(&c.name, e))?;
-        axes.push(amplitude);
-        env_axes.push(envelope);
-    }
     let df = fs / n as f64;
     let nyquist_hz = fs / 2.0;
     let rms = combined_rms(&signals);

@@ -348,14 +348,12 @@ impl Upsampled {
         {
             return None;
         }
-        let mut planner = crate::dsp::plans::RealPlans;
-        let fwd = planner.plan_fft_forward(n);
-        let inv = planner.plan_fft_inverse(n);
         use rayon::prelude::*;
+        let upsampler = crate::dsp::BandLimitedUpsampler::new(n, UPSAMPLE_FACTOR);
         let channels = input
             .channels
             .par_iter()
-            .map(|c| crate::dsp::upsample_band_limited(&c[..n], UPSAMPLE_FACTOR, &*fwd, &*inv))
+            .map(|c| upsampler.upsample(&c[..n]))
             .collect();
         Some(Self {
             samples: n,
@@ -812,10 +810,7 @@ mod tests {
         let f = 0.4 + 0.37 / n as f64;
         let truth = |t: f64| (std::f64::consts::TAU * f * t + 0.3).cos() + 1e-3 * t;
         let x: Vec<f64> = (0..n).map(|i| truth(i as f64)).collect();
-        let mut planner = crate::dsp::plans::RealPlans;
-        let fwd = planner.plan_fft_forward(n);
-        let inv = planner.plan_fft_inverse(n);
-        let y = crate::dsp::upsample_band_limited(&x, UPSAMPLE_FACTOR, &*fwd, &*inv);
+        let y = crate::dsp::BandLimitedUpsampler::new(n, UPSAMPLE_FACTOR).upsample(&x);
         let k = UPSAMPLE_FACTOR as f64;
         let cubic_direct_at = |t: f64| {
             let i = t as usize;

@@ -89,13 +89,11 @@ pub fn resample_channels<S: AsRef<[f64]>>(
             .collect());
     }
     let k = RESAMPLE_UPSAMPLE_FACTOR;
-    let mut planner = crate::dsp::plans::RealPlans;
-    let fwd = planner.plan_fft_forward(n);
-    let inv = planner.plan_fft_inverse(n);
+    let upsampler = crate::dsp::BandLimitedUpsampler::new(n, k);
     Ok(channels
         .iter()
         .map(|c| {
-            let fine = crate::dsp::upsample_band_limited(c.as_ref(), k, &*fwd, &*inv);
+            let fine = upsampler.upsample(c.as_ref());
             let spline = CubicSpline::new(&fine);
             let mut out = Vec::with_capacity(n);
             out.extend(positions.iter().map(|&u| spline.eval(u * k as f64)));
