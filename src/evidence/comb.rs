@@ -68,6 +68,32 @@
 //! variance and skewness ([`super::Null::ShiftedGamma`]): exact in the
 //! noise-only limit of many lines.
 
+//!
+//! # Which mesh: the axes' direction
+//! On a shaft with a gear in each of two stages, both gears' faults
+//! modulate at the shaft's rate, and both stages' combs hold the same
+//! shaft harmonics. What tells the meshes apart is the path: each mesh
+//! reaches the triaxial sensor through its own transfer path, so its
+//! carriers have their own ratio of power across the axes, and the
+//! sidebands that modulating that mesh makes come through the same path
+//! (near their carrier in frequency, the path's response is the carrier's).
+//! Per stage `s` and mesh harmonic `h` the direction `d_{s,h}` is the
+//! carrier's power over the floor per axis, summing to 1 (carriers at least
+//! [`DIRECTION_MIN_CARRIER_SNR`] over the floor, not coincident with the
+//! other stage's). Each comb line of the shaft whose nearest harmonic in
+//! every stage is such a carrier gives its excess power per axis over the
+//! segment's reference floor, `e_a = |X_a|^2 - f_a` (variance
+//! `f_a^2 + 2 e_a f_a`, a line in Gaussian noise); grouped by their nearest
+//! harmonic of stage `s`, the sums `E_{s,h}` are fitted by `lambda_h
+//! d_{s,h}` (`lambda_h >= 0`, weighted least squares), and the residual
+//! chi-square over the harmonics has `n_axes - 1` degrees of freedom per
+//! harmonic under the hypothesis that stage `s` carries the sidebands. Both
+//! stages fit the same lines; [`super::fuse`] names the gear whose fit is
+//! decisively the better ([`DirectionFit`]). A fault whose sidebands do not
+//! come through its mesh's path (impacts ringing a housing resonance every
+//! axis sees) fits neither better, and the naming falls back to the stage
+//! contrast below.
+
 use super::{Backing, Evidence, EvidenceInput, EvidenceKind, Null};
 use crate::sidebands::MeshSpec;
 use serde::Serialize;
@@ -143,6 +169,26 @@ pub struct StageModulation {
     pub modulation_power_ratio: f64,
     /// Excess of the near-order capped comb over its null mean, in null sd.
     pub excess_sd: f64,
+    /// On a shaft with gears in two stages: how far the shaft's sideband
+    /// excess across the axes is from this stage's carriers' axis
+    /// directions ([`DirectionFit`]); `None` for one axis, one stage, or
+    /// no usable line.
+    pub direction: Option<DirectionFit>,
+}
+
+/// The fit of a shaft's sideband excess across axes to one stage's carrier
+/// directions (module docs, "Which mesh: the axes' direction"): the
+/// residual chi-square of `E_h ~ lambda_h d_h` over that stage's mesh
+/// harmonics `h` (one free scale `lambda_h >= 0` each), and its degrees of
+/// freedom (`n_axes - 1` per harmonic).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct DirectionFit {
+    /// Residual chi-square (dimensionless).
+    pub chi2: f64,
+    /// Degrees of freedom of `chi2`.
+    pub dof: usize,
+    /// Sideband lines used (the same lines for both stages of the shaft).
+    pub lines: usize,
 }
 
 /// One line of a comb: where it is read.
@@ -405,7 +451,8 @@ pub fn comb_evidence(
         }
     }
     let n_seg = n_bins.div_ceil(SEGMENT_BINS);
-    let n_eff = effective_axes(input, &synchronous, n_seg);
+    let axis_spectra = AxisSpectra::new(input);
+    let n_eff = effective_axes(input, axis_spectra.as_ref(), &synchronous, n_seg);
     let mut reference = Reference {
         sum: vec![0.0; n_seg],
         count: vec![0; n_seg],
@@ -655,10 +702,220 @@ pub fn comb_evidence(
                     0.0
                 },
                 excess_sd: near_excess,
+                direction: None,
             });
+        }
+        // Which mesh carries it: the axes' direction.
+        if let (Some(axes), [_, _, ..]) = (&axis_spectra, stages.as_slice()) {
+            let stage_list: Vec<usize> = stages.iter().map(|s| s.0).collect();
+            let fits = stage_directions(
+                spec,
+                axes,
+                &synchronous,
+                specs,
+                &stage_list,
+                &lines,
+                &coincident,
+            );
+            for (stage, fit) in stage_list.iter().zip(fits) {
+                if let Some(m) = modulation
+                    .iter_mut()
+                    .find(|m| m.shaft == shaft.shaft && m.stage_index == *stage)
+                {
+                    m.direction = fit;
+                }
+            }
         }
     }
     (evidence, modulation)
+}
+
+/// Smallest combined power of a mesh harmonic over the floor, per axis
+/// (dimensionless, 20 dB), for its axis direction to be a reference: the
+/// floor's share of each axis' carrier power is then about 1 %, and the
+/// direction's error from the noise a few percent.
+pub const DIRECTION_MIN_CARRIER_SNR: f64 = 100.0;
+
+/// Per stage of `stages`, the fit of the sideband excess of `lines` across
+/// axes to that stage's carriers' directions (module docs, "Which mesh:
+/// the axes' direction"). Every stage uses the same lines: those whose
+/// nearest harmonic in every stage is a usable carrier (not coincident with
+/// another stage's, at least [`DIRECTION_MIN_CARRIER_SNR`] over the floor).
+fn stage_directions(
+    spec: &crate::sidebands::CombinedSpectrum,
+    axes: &AxisSpectra,
+    reference_mask: &[bool],
+    specs: &[MeshSpec],
+    stages: &[usize],
+    lines: &[CombLine],
+    coincident: &dyn Fn(usize, usize) -> bool,
+) -> Vec<Option<DirectionFit>> {
+    let n_axes = axes.bins.len();
+    let n_bins = reference_mask.len();
+    let n_seg = n_bins.div_ceil(SEGMENT_BINS);
+    let none = vec![None; stages.len()];
+    if n_axes < 2 {
+        return none;
+    }
+    // Per segment and axis the mean power of the reference bins: the floor.
+    let mut floor = vec![vec![0.0; n_axes]; n_seg];
+    let mut count = vec![0usize; n_seg];
+    for b in 1..n_bins {
+        if reference_mask[b] {
+            continue;
+        }
+        let s = b / SEGMENT_BINS;
+        for (a, x) in axes.bins.iter().enumerate() {
+            floor[s][a] += x[b].norm_sqr();
+        }
+        count[s] += 1;
+    }
+    for (f, &c) in floor.iter_mut().zip(&count) {
+        if c >= MIN_SEGMENT_REFERENCE_BINS {
+            f.iter_mut().for_each(|v| *v /= c as f64);
+        } else {
+            f.iter_mut().for_each(|v| *v = f64::NAN);
+        }
+    }
+    let floor_at = |b: usize| floor.get(b / SEGMENT_BINS).filter(|f| f[0].is_finite());
+    // A stage's usable carrier at harmonic h: its axis direction
+    // (excess power per axis, summing to 1).
+    let carrier_direction = |stage: usize, h: usize| -> Option<Vec<f64>> {
+        let m = specs
+            .iter()
+            .find(|s| s.stage_index == stage && s.harmonic == h)?;
+        if coincident(stage, h) {
+            return None;
+        }
+        let c = (m.expected_hz / spec.freq_step_hz).round() as usize;
+        let lo = c.saturating_sub(2);
+        let hi = (c + 2).min(n_bins - 1);
+        let peak = (lo..=hi).max_by(|&a, &b| spec.z[a].total_cmp(&spec.z[b]))?;
+        if spec.z[peak] / (n_axes as f64) < DIRECTION_MIN_CARRIER_SNR {
+            return None;
+        }
+        let f = floor_at(peak)?;
+        let d: Vec<f64> = (0..n_axes)
+            .map(|a| (axes.bins[a][peak].norm_sqr() - f[a]).max(0.0))
+            .collect();
+        let total: f64 = d.iter().sum();
+        (total > 0.0).then(|| d.iter().map(|v| v / total).collect())
+    };
+    let fundamental_hz: Vec<Option<f64>> = stages
+        .iter()
+        .map(|&st| {
+            specs
+                .iter()
+                .find(|s| s.stage_index == st && s.harmonic == 1)
+                .map(|s| s.expected_hz)
+        })
+        .collect();
+    // Per stage: harmonic -> (carrier direction, summed excess, variance).
+    type Group = (Vec<f64>, Vec<f64>, Vec<f64>);
+    let mut groups: Vec<std::collections::BTreeMap<usize, Group>> =
+        vec![std::collections::BTreeMap::new(); stages.len()];
+    let mut used = 0usize;
+    'line: for l in lines {
+        let Some(f) = floor_at(l.bin) else { continue };
+        let mut nearest = Vec::with_capacity(stages.len());
+        for (i, &st) in stages.iter().enumerate() {
+            let Some(fm) = fundamental_hz[i] else {
+                return none;
+            };
+            let h = (l.freq_hz / fm).round() as usize;
+            if h == 0 {
+                continue 'line;
+            }
+            if let std::collections::btree_map::Entry::Vacant(slot) = groups[i].entry(h) {
+                let Some(d) = carrier_direction(st, h) else {
+                    continue 'line;
+                };
+                slot.insert((d, vec![0.0; n_axes], vec![0.0; n_axes]));
+            }
+            nearest.push(h);
+        }
+        for (i, h) in nearest.into_iter().enumerate() {
+            let g = groups[i].get_mut(&h).expect("inserted above");
+            for (a, (axis, &fa)) in axes.bins.iter().zip(f).enumerate() {
+                let e = axis[l.bin].norm_sqr() - fa;
+                g.1[a] += e;
+                // Power of a line plus Gaussian noise: variance f^2 + 2 s f.
+                g.2[a] += fa * fa + 2.0 * e.max(0.0) * fa;
+            }
+        }
+        used += 1;
+    }
+    if used == 0 {
+        return none;
+    }
+    groups
+        .iter()
+        .map(|g| {
+            let (mut chi2, mut dof) = (0.0, 0usize);
+            for (d, e, v) in g.values() {
+                if v.iter().any(|v| *v <= 0.0) {
+                    continue;
+                }
+                let num: f64 = (0..n_axes).map(|a| e[a] * d[a] / v[a]).sum();
+                let den: f64 = (0..n_axes).map(|a| d[a] * d[a] / v[a]).sum();
+                let lambda = if den > 0.0 { (num / den).max(0.0) } else { 0.0 };
+                chi2 += (0..n_axes)
+                    .map(|a| (e[a] - lambda * d[a]).powi(2) / v[a])
+                    .sum::<f64>();
+                dof += n_axes - 1;
+            }
+            (dof > 0).then_some(DirectionFit {
+                chi2,
+                dof,
+                lines: used,
+            })
+        })
+        .collect()
+}
+
+/// The axes' complex Hann spectra (periodic Hann, mean removed, as the
+/// combined spectrum's), computed once for the coherence
+/// ([`effective_axes`]) and the sidebands' direction ([`stage_directions`]).
+struct AxisSpectra {
+    bins: Vec<Vec<rustfft::num_complex::Complex<f64>>>,
+}
+
+impl AxisSpectra {
+    /// `None` for fewer than two axes, or channels that do not match the
+    /// combined spectrum's length or axis count.
+    fn new(input: &EvidenceInput) -> Option<Self> {
+        use rayon::prelude::*;
+        let n_axes = input.channels.len();
+        if n_axes < 2 || n_axes != input.spectrum.n_axes {
+            return None;
+        }
+        let n = input.channels.iter().map(|c| c.len()).min().unwrap_or(0);
+        if n / 2 + 1 != input.spectrum.len() || n < 16 {
+            return None;
+        }
+        let fwd = crate::dsp::plans::RealPlans.plan_fft_forward(n);
+        let bins = input
+            .channels
+            .par_iter()
+            .map(|ch| {
+                let mean = ch[..n].iter().sum::<f64>() / n as f64;
+                let mut buf: Vec<f64> = ch[..n]
+                    .iter()
+                    .enumerate()
+                    .map(|(i, x)| {
+                        let w =
+                            0.5 - 0.5 * (2.0 * std::f64::consts::PI * i as f64 / n as f64).cos();
+                        (x - mean) * w
+                    })
+                    .collect();
+                let mut out = fwd.make_output_vec();
+                fwd.process(&mut buf, &mut out)
+                    .expect("buffer lengths come from the plan");
+                out
+            })
+            .collect();
+        Some(Self { bins })
+    }
 }
 
 /// Segments on each side of a segment whose reference bins estimate its
@@ -687,37 +944,21 @@ pub const COHERENCE_NEIGHBOUR_SEGMENTS: usize = 1;
 /// neighbours, less its bias `1 / N` for `N` effectively independent bins
 /// (adjacent Hann bins count as `1 + 2 (4/9)` together). One axis, or too
 /// few reference bins, gives `n_axes`.
-fn effective_axes(input: &EvidenceInput, reference_mask: &[bool], n_seg: usize) -> Vec<f64> {
+fn effective_axes(
+    input: &EvidenceInput,
+    spectra: Option<&AxisSpectra>,
+    reference_mask: &[bool],
+    n_seg: usize,
+) -> Vec<f64> {
     let n_axes = input.channels.len();
     let full = vec![input.spectrum.n_axes.max(1) as f64; n_seg];
-    if n_axes < 2 || n_axes != input.spectrum.n_axes {
+    let Some(AxisSpectra { bins: spectra }) = spectra else {
+        return full;
+    };
+    if n_axes < 2 {
         return full;
     }
-    let n = input.channels.iter().map(|c| c.len()).min().unwrap_or(0);
     let n_bins = reference_mask.len();
-    if n / 2 + 1 != n_bins || n < 16 {
-        return full;
-    }
-    // The axes' Hann spectra (periodic Hann, mean removed, as the combined
-    // spectrum's).
-    let mut planner = crate::dsp::plans::RealPlans;
-    let fwd = planner.plan_fft_forward(n);
-    let mut buf = vec![0.0; n];
-    let spectra: Vec<Vec<rustfft::num_complex::Complex<f64>>> = input
-        .channels
-        .iter()
-        .map(|ch| {
-            let mean = ch[..n].iter().sum::<f64>() / n as f64;
-            for (i, (b, x)) in buf.iter_mut().zip(&ch[..n]).enumerate() {
-                let w = 0.5 - 0.5 * (2.0 * std::f64::consts::PI * i as f64 / n as f64).cos();
-                *b = (x - mean) * w;
-            }
-            let mut out = fwd.make_output_vec();
-            fwd.process(&mut buf, &mut out)
-                .expect("buffer lengths come from the plan");
-            out
-        })
-        .collect();
     // Per segment: sums of |X_a|^2 and X_a conj(X_b) over its reference
     // bins, and the bins' count and correlated-pair count.
     let pairs: Vec<(usize, usize)> = (0..n_axes)
@@ -914,6 +1155,129 @@ mod tests {
             );
         }
         out
+    }
+
+    /// Direction fits (stage 1, stage 2) of the intermediate shaft's
+    /// sidebands on 50 s at 512 Hz of the bench at 35 r/min: both stages'
+    /// mesh harmonics (1..=8, amplitudes 0.8^h) reach the three axes with
+    /// different weights, and the mesh of `faulty_stage` (0 or 1) is
+    /// amplitude-modulated by a one-tooth Hann pulse of gear 2 or 3 once
+    /// per turn of the intermediate shaft; white noise on every axis.
+    fn direction_fits(faulty_stage: usize, seed: u64) -> (DirectionFit, DirectionFit) {
+        use crate::sidebands::{mesh_specs, CombinedSpectrum};
+        use crate::spectrum::{AmplitudeOptions, SpectrumPlanner, Window};
+        use rand::SeedableRng;
+        use rand_distr::{Distribution, StandardNormal};
+        use std::f64::consts::TAU;
+        const FS_HZ: f64 = 512.0;
+        const N: usize = 25_600;
+        let gearbox = crate::gearbox::Gearbox::seed_bench();
+        let kin = gearbox.kinematics(35.0).unwrap();
+        let f_int = kin.shaft_freq_hz("intermediate").unwrap();
+        let mesh_hz = [kin.meshes[0].freq_hz, kin.meshes[1].freq_hz];
+        let teeth = [60.0, 45.0];
+        let weights = [[1.0, 0.3, 0.6], [0.3, 1.0, 0.5]];
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let channels: Vec<Vec<f64>> = (0..3)
+            .map(|a| {
+                (0..N)
+                    .map(|i| {
+                        let t = i as f64 / FS_HZ;
+                        let rev = (f_int * t).fract();
+                        let half_width = 0.5 / teeth[faulty_stage];
+                        let d = rev - 0.4;
+                        let pulse = if d.abs() < half_width {
+                            0.5 + 0.5 * (std::f64::consts::PI * d / half_width).cos()
+                        } else {
+                            0.0
+                        };
+                        let mut v = 0.0;
+                        for stage in 0..2 {
+                            let am = if stage == faulty_stage {
+                                1.0 + 0.5 * pulse
+                            } else {
+                                1.0
+                            };
+                            for h in 1..=8 {
+                                let phase = 0.7 * (h * (stage + 1)) as f64;
+                                v += weights[stage][a]
+                                    * am
+                                    * 0.8f64.powi(h as i32)
+                                    * (TAU * h as f64 * mesh_hz[stage] * t + phase).cos();
+                            }
+                        }
+                        let e: f64 = StandardNormal.sample(&mut rng);
+                        v + 0.05 * e
+                    })
+                    .collect()
+            })
+            .collect();
+        let specs = mesh_specs(&kin, FS_HZ / 2.0, 8);
+        let mut planner = SpectrumPlanner::new();
+        let aopts = AmplitudeOptions {
+            window: Window::Hann,
+            fft_len: None,
+            remove_mean: true,
+        };
+        let axes: Vec<Vec<f64>> = channels
+            .iter()
+            .map(|c| {
+                let mut a = Vec::new();
+                planner.amplitude_into(c, FS_HZ, &aopts, &mut a).unwrap();
+                a
+            })
+            .collect();
+        let mesh_lines: Vec<f64> = specs.iter().map(|s| s.expected_hz).collect();
+        let spec = CombinedSpectrum::from_axes(
+            &axes,
+            FS_HZ / N as f64,
+            Window::Hann,
+            None,
+            256,
+            &mesh_lines,
+        );
+        let refs: Vec<&[f64]> = channels.iter().map(|c| c.as_slice()).collect();
+        let input = EvidenceInput {
+            channels: &refs,
+            sample_rate_hz: FS_HZ,
+            kinematics: &kin,
+            gearbox: &gearbox,
+            spectrum: &spec,
+            discounted_hz: &[],
+            discounted_bands_hz: &[],
+            tracking_error_band_hz: 0.0,
+            faithful_band_hz: FS_HZ / 2.0,
+        };
+        let (_, modulation) = comb_evidence(&input, &specs, &CombOptions::default());
+        let fit = |stage: usize| {
+            modulation
+                .iter()
+                .find(|m| m.shaft == "intermediate" && m.stage_index == stage)
+                .and_then(|m| m.direction)
+                .expect("a direction fit per stage of the intermediate shaft")
+        };
+        (fit(0), fit(1))
+    }
+
+    #[test]
+    fn sidebands_direction_tells_the_modulated_mesh() {
+        let q = |f: DirectionFit| (f.chi2 - f.dof as f64) / (2.0 * f.dof as f64).sqrt();
+        for faulty in [0, 1] {
+            let (s1, s2) = direction_fits(faulty, 7 + faulty as u64);
+            assert_eq!(s1.lines, s2.lines, "both stages fit the same lines");
+            let (right, wrong) = if faulty == 0 {
+                (q(s1), q(s2))
+            } else {
+                (q(s2), q(s1))
+            };
+            // The modulated mesh's directions fit within noise; the other
+            // stage's are far off (its axis weights differ).
+            assert!(right < 3.0, "stage {faulty}: right fit {right} sd");
+            assert!(
+                wrong - right >= crate::evidence::fuse::STAGE_DECISIVE_SD,
+                "stage {faulty}: right {right} sd, wrong {wrong} sd"
+            );
+        }
     }
 
     #[test]

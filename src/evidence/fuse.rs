@@ -21,7 +21,12 @@
 //! - The shaft: the one of the most significant item (ties of p-values that
 //!   underflow are broken by the excess over the null in sd).
 //! - The gear on that shaft: a shaft with one gear names it. A shaft with a
-//!   gear in two stages names the gear whose mesh carries the evidence:
+//!   gear in two stages names the gear whose mesh's path the sidebands came
+//!   through, when the fit of their excess across axes to one stage's
+//!   carrier directions is better than the other's by [`STAGE_DECISIVE_SD`]
+//!   (each fit's chi-square in sd of its null; `comb` module docs, "Which
+//!   mesh: the axes' direction"). Otherwise it names the gear whose mesh
+//!   carries the evidence:
 //!   per gear the largest excess (in null sd) of its stage-specific items
 //!   (the carrier-weighted comb of its stage, the demodulation of its mesh
 //!   bands). When the two gears differ by less than [`STAGE_DECISIVE_SD`],
@@ -170,6 +175,39 @@ pub fn fuse(
     }
 }
 
+/// The gear of `shaft` whose stage's carrier directions fit the shaft's
+/// sideband excess across axes decisively better than the other stage's
+/// (module docs): each fit's chi-square in sd of its null,
+/// `q = (chi2 - dof) / sqrt(2 dof)`, and the better by at least
+/// [`STAGE_DECISIVE_SD`]. `None` when undecided or not measured.
+fn named_by_direction(modulation: &[StageModulation], shaft: &str) -> Option<(Vec<u32>, String)> {
+    let mut fits: Vec<(u32, f64)> = modulation
+        .iter()
+        .filter(|m| m.shaft == shaft)
+        .filter_map(|m| {
+            let d = m.direction?;
+            (d.dof > 0).then(|| {
+                let dof = d.dof as f64;
+                (m.gear, (d.chi2 - dof) / (2.0 * dof).sqrt())
+            })
+        })
+        .collect();
+    if fits.len() < 2 {
+        return None;
+    }
+    fits.sort_by(|a, b| a.1.total_cmp(&b.1));
+    let (best, next) = (fits[0], fits[1]);
+    (next.1 - best.1 >= STAGE_DECISIVE_SD).then(|| {
+        (
+            vec![best.0],
+            format!(
+                "sidebands' direction across axes fits the gear's mesh ({:.1} sd against {:.1})",
+                best.1, next.1
+            ),
+        )
+    })
+}
+
 /// Gears of `shaft`, likelier first, and how they were told (module docs).
 fn name_gears(
     evidence: &[Evidence],
@@ -202,6 +240,9 @@ fn name_gears(
             meshing.iter().map(|g| g.0).collect(),
             "single gear on the shaft".into(),
         );
+    }
+    if let Some(named) = named_by_direction(modulation, shaft) {
+        return named;
     }
     // Stage-specific items (the carrier-weighted combs, the demodulation
     // of each mesh): per gear, the largest excess over its null.
