@@ -89,10 +89,12 @@
 //! chi-square over the harmonics has `n_axes - 1` degrees of freedom per
 //! harmonic under the hypothesis that stage `s` carries the sidebands. Both
 //! stages fit the same lines; [`super::fuse`] names the gear whose fit is
-//! decisively the better ([`DirectionFit`]). A fault whose sidebands do not
-//! come through its mesh's path (impacts ringing a housing resonance every
-//! axis sees) fits neither better, and the naming falls back to the stage
-//! contrast below.
+//! decisively the better and itself within its null ([`DirectionFit`]). A
+//! fault whose sidebands do not come through one mesh's path alone (impacts
+//! ringing a housing resonance every axis sees; the torsional dynamics
+//! carrying one mesh's modulation into the other, as the project's model
+//! does) fits neither, and the naming falls back to the stage contrast
+//! below.
 
 use super::{Backing, Evidence, EvidenceInput, EvidenceKind, Null};
 use crate::sidebands::MeshSpec;

@@ -176,9 +176,13 @@ pub fn fuse(
 }
 
 /// The gear of `shaft` whose stage's carrier directions fit the shaft's
-/// sideband excess across axes decisively better than the other stage's
-/// (module docs): each fit's chi-square in sd of its null,
-/// `q = (chi2 - dof) / sqrt(2 dof)`, and the better by at least
+/// sideband excess across axes, and decisively better than the other
+/// stage's (module docs): each fit's chi-square in sd of its null,
+/// `q = (chi2 - dof) / sqrt(2 dof)`; the better must itself fit (`q` below
+/// [`STAGE_DECISIVE_SD`]: when neither does, the sidebands did not come
+/// through one mesh's path alone, as when the torsional dynamics carry a
+/// fault's modulation into both meshes or impacts ring the housing, and
+/// the less bad fit says nothing) and beat the other by at least
 /// [`STAGE_DECISIVE_SD`]. `None` when undecided or not measured.
 fn named_by_direction(modulation: &[StageModulation], shaft: &str) -> Option<(Vec<u32>, String)> {
     let mut fits: Vec<(u32, f64)> = modulation
@@ -197,7 +201,7 @@ fn named_by_direction(modulation: &[StageModulation], shaft: &str) -> Option<(Ve
     }
     fits.sort_by(|a, b| a.1.total_cmp(&b.1));
     let (best, next) = (fits[0], fits[1]);
-    (next.1 - best.1 >= STAGE_DECISIVE_SD).then(|| {
+    (best.1 < STAGE_DECISIVE_SD && next.1 - best.1 >= STAGE_DECISIVE_SD).then(|| {
         (
             vec![best.0],
             format!(
@@ -290,5 +294,66 @@ fn name_gears(
             }
             (gears, "undecided between stages".into())
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::evidence::comb::DirectionFit;
+
+    fn stage(gear: u32, stage_index: usize, chi2: f64, dof: usize) -> StageModulation {
+        StageModulation {
+            shaft: "intermediate".into(),
+            stage_index,
+            gear,
+            lines: 10,
+            modulation_power_ratio: 0.0,
+            excess_sd: 0.0,
+            direction: Some(DirectionFit {
+                chi2,
+                dof,
+                lines: 100,
+            }),
+        }
+    }
+
+    /// `q` of a chi-square `sd` null sds above its mean for `dof` degrees.
+    fn chi2_at(sd: f64, dof: usize) -> f64 {
+        dof as f64 + sd * (2.0 * dof as f64).sqrt()
+    }
+
+    #[test]
+    fn direction_names_the_gear_whose_fit_holds_and_beats_the_other() {
+        let m = [
+            stage(2, 0, chi2_at(0.5, 12), 12),
+            stage(3, 1, chi2_at(9.0, 18), 18),
+        ];
+        let (gears, basis) = named_by_direction(&m, "intermediate").expect("decisive");
+        assert_eq!(gears, vec![2], "{basis}");
+        let m = [
+            stage(2, 0, chi2_at(9.0, 12), 12),
+            stage(3, 1, chi2_at(-0.3, 18), 18),
+        ];
+        assert_eq!(named_by_direction(&m, "intermediate").unwrap().0, vec![3]);
+    }
+
+    #[test]
+    fn direction_is_silent_when_neither_fit_holds_or_they_are_close() {
+        // Both far off their nulls (the shipped model-made recording:
+        // 82 and 105 sd): the less bad fit says nothing.
+        let m = [
+            stage(2, 0, chi2_at(82.0, 12), 12),
+            stage(3, 1, chi2_at(105.0, 18), 18),
+        ];
+        assert!(named_by_direction(&m, "intermediate").is_none());
+        // Both fit: undecided.
+        let m = [
+            stage(2, 0, chi2_at(0.2, 12), 12),
+            stage(3, 1, chi2_at(2.0, 18), 18),
+        ];
+        assert!(named_by_direction(&m, "intermediate").is_none());
+        // Another shaft's fits do not count.
+        assert!(named_by_direction(&m, "output").is_none());
     }
 }

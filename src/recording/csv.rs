@@ -398,6 +398,11 @@ pub fn read_bytes(
 /// that the per-read cost vanishes, small beside any decoded recording).
 pub(crate) const STREAM_BLOCK_BYTES: usize = 1 << 20;
 
+/// Smallest block of data rows parsed as two halves side by side (bytes):
+/// a 256 KiB half is about 0.5 ms of parsing, against some 20 us to hand
+/// it to another thread.
+const PARALLEL_PARSE_MIN_BYTES: usize = 1 << 19;
+
 /// The rest of a file being streamed: `head` (already read) is followed
 /// by what `reader` yields; `total_len` is the file's size, bytes.
 pub(crate) struct Stream<'r> {
@@ -498,6 +503,53 @@ impl RowParser<'_> {
                 found,
             },
         }
+    }
+
+    /// [`Self::feed`], the two halves of a large chunk side by side when no
+    /// row is skipped or counted for a window (the common case: the whole
+    /// file). The second half's parser starts at the physical line after
+    /// the first half's, so errors name the same line as a serial parse,
+    /// and the first half's error wins, as it would serially.
+    fn feed_parallel(&mut self, chunk: &[u8]) -> Result<bool, RecordingError> {
+        let serial = chunk.len() < PARALLEL_PARSE_MIN_BYTES
+            || self.rows_seen < self.skip
+            || self.keep.is_some();
+        let split = match memchr::memchr(b'\n', &chunk[chunk.len() / 2..]) {
+            Some(i) if !serial => chunk.len() / 2 + i + 1,
+            _ => return self.feed(chunk),
+        };
+        let (head, tail) = chunk.split_at(split);
+        let mut second = RowParser {
+            path: self.path,
+            names: self.names,
+            slot_of: self.slot_of,
+            columns: self.columns,
+            delimiter: self.delimiter,
+            trailing: self.trailing,
+            decimal_comma: self.decimal_comma,
+            first_line: self.first_line,
+            record_lines: self.record_lines,
+            data: self
+                .data
+                .iter()
+                .map(|_| Vec::with_capacity(tail.len() / (16 * self.data.len().max(1))))
+                .collect(),
+            row_lines: Vec::new(),
+            line: self.line + memchr::memchr_iter(b'\n', head).count(),
+            skip: 0,
+            keep: None,
+            rows_seen: 0,
+        };
+        let (first_result, second_result) = rayon::join(|| self.feed(head), || second.feed(tail));
+        first_result?;
+        second_result?;
+        for (d, more) in self.data.iter_mut().zip(second.data) {
+            d.extend_from_slice(&more);
+        }
+        self.row_lines.extend_from_slice(&second.row_lines);
+        self.rows_seen += second.rows_seen;
+        self.line = second.line;
+        Ok(true)
     }
 
     /// Parses the lines of `chunk` (whole lines; the last may lack its
@@ -825,7 +877,7 @@ fn read_impl(
         rows_seen: 0,
     };
     // False once the window is full (reading stops there).
-    let mut open = rows.feed(&bytes[offset..])?;
+    let mut open = rows.feed_parallel(&bytes[offset..])?;
     if let Some(src) = source {
         let reader = src.reader;
         // Stream the rest in blocks of whole lines.
@@ -849,7 +901,7 @@ fn read_impl(
                     None => continue, // one long line: read more
                 }
             };
-            open = rows.feed(&buf[..cut])?;
+            open = rows.feed_parallel(&buf[..cut])?;
             buf.drain(..cut);
         }
     }
