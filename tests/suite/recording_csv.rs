@@ -291,6 +291,47 @@ fn data_errors_name_line_and_column() {
     }
 }
 
+/// A large file (parsed as two halves side by side): every value in
+/// order, and an error in either half named on its physical line, the
+/// first half's winning when both have one.
+#[test]
+fn large_files_keep_order_and_name_error_lines_in_either_half() {
+    // Header on line 1, a comment every 1000 rows (so that lines and rows
+    // differ), 60,000 rows of "i,-i": about 1 MB.
+    let rows = 60_000usize;
+    let mut text = String::from("x,y\n");
+    let mut line_of_row = Vec::with_capacity(rows);
+    let mut line = 2usize;
+    for i in 0..rows {
+        if i % 1000 == 500 {
+            text.push_str("# a comment line\n");
+            line += 1;
+        }
+        line_of_row.push(line);
+        text.push_str(&format!("{i},{}\n", -(i as i64)));
+        line += 1;
+    }
+    let ok = import("big.csv", &text, &with_rate(1.0)).unwrap();
+    let x = samples(&ok, 0);
+    let y = samples(&ok, 1);
+    assert_eq!(x.len(), rows);
+    assert!(x.iter().enumerate().all(|(i, v)| *v == i as f64));
+    assert!(y.iter().enumerate().all(|(i, v)| *v == -(i as f64)));
+    let corrupt = |text: &str, row: usize| {
+        let needle = format!("\n{row},{}\n", -(row as i64));
+        text.replacen(&needle, &format!("\n{row},oops\n"), 1)
+    };
+    for row in [100usize, 45_000] {
+        let bad = corrupt(&text, row);
+        let err = import("big.csv", &bad, &with_rate(1.0)).unwrap_err().to_string();
+        let want = format!("line {}, column 2 (y): expected a number", line_of_row[row]);
+        assert!(err.contains(&want), "row {row}: {err}");
+    }
+    let both = corrupt(&corrupt(&text, 45_000), 100);
+    let err = import("big.csv", &both, &with_rate(1.0)).unwrap_err().to_string();
+    assert!(err.contains(&format!("line {},", line_of_row[100])), "{err}");
+}
+
 #[test]
 fn gzip_and_sniffing() {
     let text = "# fs: 256\nx,y\n1,2\n3,4\n";
