@@ -37,7 +37,7 @@
 
 use super::indicators::{gear_indicators, IndicatorTable};
 use super::validate::{validate, ModelCache, ValidationOptions};
-use super::{diagnose_with, DiagnoseOptions, Verdict};
+use super::{DiagnoseOptions, Verdict};
 use crate::gearbox::Gearbox;
 use crate::indicators::IndicatorEngine;
 use crate::recording::{read_path, ImportOptions, Recording};
@@ -435,21 +435,29 @@ pub fn diagnose_recording(
         tacho: settings.tacho.clone(),
         ..Default::default()
     };
-    let spectrum = diagnose_with(rec, gearbox, &options, None, &mut ws.planner)?;
     // The indicators see what the spectra saw: no tachometer channel, and
-    // the recording resampled to the input-shaft angle when the speed varies.
-    let tracked = crate::tracking::tracked_recording(
+    // the recording resampled to the input-shaft angle when the speed
+    // varies; computed beside the evidence.
+    let engine = &mut ws.engine;
+    let (spectrum, indicators) = super::diagnose_with_beside(
         rec,
-        settings.tacho.as_ref(),
-        spectrum.speed.profile.as_ref(),
-    )
-    .map_err(super::DiagnoseError::from)?;
-    let indicators: IndicatorTable = gear_indicators(
-        tracked.as_ref().unwrap_or(rec),
         gearbox,
-        spectrum.speed.input_speed_rpm,
-        &mut ws.engine,
+        &options,
+        None,
+        &mut ws.planner,
+        |speed_rpm, profile| -> Result<IndicatorTable, crate::Error> {
+            let tracked =
+                crate::tracking::tracked_recording(rec, settings.tacho.as_ref(), profile)
+                    .map_err(super::DiagnoseError::from)?;
+            Ok(gear_indicators(
+                tracked.as_ref().unwrap_or(rec),
+                gearbox,
+                speed_rpm,
+                engine,
+            )?)
+        },
     )?;
+    let indicators = indicators?;
     let (validation, validation_error) = if settings.model {
         let vopts = ValidationOptions {
             input_torque_n_m: settings.input_torque_n_m,

@@ -640,6 +640,26 @@ pub fn diagnose_with(
     preprocess: Preprocess<'_>,
     planner: &mut SpectrumPlanner,
 ) -> Result<Diagnosis, DiagnoseError> {
+    diagnose_with_beside(recording, gearbox, options, preprocess, planner, |_, _| ())
+        .map(|(d, ())| d)
+}
+
+/// [`diagnose_with`], running `beside(input_speed_rpm, profile)` alongside
+/// the evidence once the speed is refined and the profile settled (the
+/// values the report's [`SpeedReport`] will hold): work that needs those,
+/// like the report's gear indicators, overlaps the evidence on another
+/// core instead of waiting for the whole diagnosis.
+///
+/// # Errors
+/// As [`diagnose`]; `beside` runs only when no error came first.
+pub fn diagnose_with_beside<T: Send>(
+    recording: &Recording,
+    gearbox: &Gearbox,
+    options: &DiagnoseOptions,
+    preprocess: Preprocess<'_>,
+    planner: &mut SpectrumPlanner,
+    beside: impl FnOnce(f64, Option<&crate::tracking::SpeedProfile>) -> T + Send,
+) -> Result<(Diagnosis, T), DiagnoseError> {
     // Order tracking, part 1: a tachometer channel is split off the
     // vibration channels before anything else sees them.
     let split;
@@ -918,13 +938,18 @@ pub fn diagnose_with(
     // The kinds are independent given the input: computed side by side
     // (each is deterministic, so the result does not depend on the
     // threads).
-    let ((mut evidence, stage_modulation), time_domain) = rayon::join(
-        || comb_evidence(&input, &specs, &options.comb),
+    let (((mut evidence, stage_modulation), time_domain), beside_result) = rayon::join(
         || {
-            options
-                .time_domain_evidence
-                .then(|| time_domain_evidence(&input))
+            rayon::join(
+                || comb_evidence(&input, &specs, &options.comb),
+                || {
+                    options
+                        .time_domain_evidence
+                        .then(|| time_domain_evidence(&input))
+                },
+            )
         },
+        || beside(speed_rpm, profile.as_ref()),
     );
     let mut discounted = discounts.items;
     let mut diagnostic_evidence = Vec::new();
@@ -963,7 +988,7 @@ pub fn diagnose_with(
             }
         })
         .collect();
-    Ok(Diagnosis {
+    let diagnosis = Diagnosis {
         schema_version: REPORT_SCHEMA_VERSION,
         tool_version: env!("CARGO_PKG_VERSION").to_string(),
         verdict: if fusion.fault {
@@ -1002,7 +1027,8 @@ pub fn diagnose_with(
         fusion,
         stage_modulation,
         discounted,
-    })
+    };
+    Ok((diagnosis, beside_result))
 }
 
 /// The time-domain kinds of evidence: the TSA difference signal's FM4 and
