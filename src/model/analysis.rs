@@ -203,6 +203,27 @@ pub fn classify_poincare<P: AsRef<[f64]>>(
     points: &[P],
     options: &PoincareOptions,
 ) -> Result<PoincareClassification, AnalysisError> {
+    classify_poincare_with(points, options, Trig::Std)
+}
+
+/// Which `sin_cos` the 0-1 test's translation variables use.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Trig {
+    /// The standard library's (glibc's): `orbit`'s and the public API's bits.
+    Std,
+    /// The lockstep ensemble's vectorised polynomial (~1 ulp, not glibc's
+    /// bits; `super::ensemble::PolyMath`), eight angles at a time: for
+    /// sweeps, whose arithmetic is their own already. glibc's `sincos`
+    /// was ~7 % of a one-core sweep's profile.
+    Poly,
+}
+
+/// [`classify_poincare`] with a choice of `sin_cos` in the 0-1 test.
+pub(crate) fn classify_poincare_with<P: AsRef<[f64]>>(
+    points: &[P],
+    options: &PoincareOptions,
+    trig: Trig,
+) -> Result<PoincareClassification, AnalysisError> {
     if let Some(period) = find_period(points, options.tolerance, options.max_period)? {
         return Ok(PoincareClassification {
             regime: Regime::Periodic { period },
@@ -213,7 +234,7 @@ pub fn classify_poincare<P: AsRef<[f64]>>(
         .iter()
         .map(|p| p.as_ref().first().copied().unwrap_or(0.0))
         .collect();
-    let k = zero_one_test(&first, &options.zero_one)?.k;
+    let k = zero_one_test_with(&first, &options.zero_one, trig)?.k;
     Ok(PoincareClassification {
         regime: if k >= options.chaos_threshold_k {
             Regime::Chaotic
@@ -277,6 +298,15 @@ pub fn zero_one_test(
     phi: &[f64],
     options: &ZeroOneOptions,
 ) -> Result<ZeroOneResult, AnalysisError> {
+    zero_one_test_with(phi, options, Trig::Std)
+}
+
+/// [`zero_one_test`] with a choice of `sin_cos` for the translation variables.
+pub(crate) fn zero_one_test_with(
+    phi: &[f64],
+    options: &ZeroOneOptions,
+    trig: Trig,
+) -> Result<ZeroOneResult, AnalysisError> {
     let n = phi.len();
     if n < ZERO_ONE_MIN_SAMPLES {
         return Err(AnalysisError::TooShort {
@@ -309,7 +339,10 @@ pub fn zero_one_test(
     let mut k_per_c = Vec::with_capacity(options.c_count);
     for _ in 0..options.c_count {
         let c: f64 = rng.gen_range(ZERO_ONE_C_MIN_RAD..ZERO_ONE_C_MAX_RAD);
-        translation_variables(phi, c, &mut z);
+        match trig {
+            Trig::Std => translation_variables(phi, c, &mut z),
+            Trig::Poly => translation_variables_poly(phi, c, &mut z),
+        }
         for (j, zj) in z.iter().enumerate() {
             energy_prefix[j + 1] = energy_prefix[j] + zj.norm_sqr();
         }
@@ -353,6 +386,23 @@ fn translation_variables(phi: &[f64], c: f64, z: &mut [Complex<f64>]) {
         let (s, co) = ((j + 1) as f64 * c).sin_cos();
         acc += Complex::new(x * co, x * s);
         *zj = acc;
+    }
+}
+
+/// [`translation_variables`] with the vectorised polynomial `sin_cos`,
+/// eight angles at a time (the sums stay sequential, in the same order).
+fn translation_variables_poly(phi: &[f64], c: f64, z: &mut [Complex<f64>]) {
+    use super::ensemble::{LaneMath, PolyMath};
+    const CHUNK: usize = 8;
+    let mut acc = Complex::new(0.0, 0.0);
+    for (chunk, (phis, zs)) in phi.chunks(CHUNK).zip(z.chunks_mut(CHUNK)).enumerate() {
+        let base = chunk * CHUNK;
+        let angles: [f64; CHUNK] = std::array::from_fn(|i| (base + i + 1) as f64 * c);
+        let (s, co) = PolyMath::sin_cos(&angles);
+        for (i, (&x, zj)) in phis.iter().zip(zs.iter_mut()).enumerate() {
+            acc += Complex::new(x * co[i], x * s[i]);
+            *zj = acc;
+        }
     }
 }
 

@@ -10,8 +10,8 @@
 //! attractors and shorten transients, but serialises the sweep and makes
 //! each point depend on the sweep direction; it is not used.
 
-use super::analysis::{classify_poincare, PoincareOptions};
-use super::integrator::{Dopri5, StepperOptions};
+use super::analysis::{classify_poincare_with, PoincareOptions, Trig};
+use super::integrator::{Dopri5, IntegratorStats, StepperOptions};
 use super::orbit::{dimensionless_scale, distinct_points, OrbitClass, OrbitError, Strobe};
 use super::simulate::{Span, DEFAULT_ATOL_B1};
 use super::{GearModel, ModelParams, Speed, ToothFault};
@@ -63,6 +63,18 @@ pub const SHORTCUT_RETURN_TOLERANCE_B1: f64 = 0.1 * MIN_PERIOD_TOLERANCE_B1;
 /// its Lyapunov exponent: at Omega1 = 0.64 (+59 1/s, 0.12 per T1) 60 T1
 /// grow a near-return by e^7, far out of the tolerance.
 pub const SHORTCUT_CONFIRM_T1: f64 = 60.0;
+/// Return tolerance of the transient's tightening probe, units of b1
+/// (dimensionless): the classification's floor [`MIN_PERIOD_TOLERANCE_B1`].
+/// At the transient's rtol ([`DEFAULT_BIFURCATION_TRANSIENT_RTOL`]) the
+/// adaptive step sequence does not repeat with the orbit, so the strobes
+/// of a periodic orbit scatter by more than [`SHORTCUT_RETURN_TOLERANCE_B1`]
+/// and the shortcut cannot confirm it until the record (measured: 15 of
+/// the 75 periodic points of the 100-point one-core sweep integrated their
+/// whole 1200 T1 transient and were confirmed 50-110 strobes into the
+/// record). Once the strobes repeat within this looser tolerance for
+/// [`SHORTCUT_CONFIRM_T1`], the transient goes on at the record's rtol, at
+/// which the shortcut can confirm the period.
+pub const SHORTCUT_PROBE_TOLERANCE_B1: f64 = MIN_PERIOD_TOLERANCE_B1;
 
 /// What the sweep varies.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -324,14 +336,23 @@ fn run_point(
         .then(|| ReturnDetector::new(model, strobe_s, options.max_period))
         .flatten();
     let mut y_record = None;
+    // Work of transient steppers replaced by a tightened one.
+    let mut earlier = IntegratorStats::default();
     if let Some(mut det) = detector.clone() {
+        // The tightening probe (only when the record's rtol is tighter).
+        let mut probe = (transient_rtol > options.rtol)
+            .then(|| det.with_tolerance(SHORTCUT_PROBE_TOLERANCE_B1));
+        // The strobe at which the transient tightens, once the probe
+        // accepted a period and the shortcut did not confirm one for as
+        // many strobes again.
+        let mut tighten_at: Option<usize> = None;
         // Strobe the transient; on a confirmed period Q, integrate on to
         // the next strobe index congruent to k0 mod Q and start the record
         // there (the same state as at k0 on a Q-periodic orbit).
         let mut target: Option<usize> = None;
         let mut k = 1usize;
         let mut y = [0.0; 4];
-        while k < k0_index && transient.t() < t_record {
+        'transient: while k < k0_index && transient.t() < t_record {
             transient.step(t_record)?;
             while k < k0_index && (k as f64) * strobe_s <= transient.t() {
                 let ts = k as f64 * strobe_s;
@@ -343,12 +364,33 @@ fn run_point(
                     break;
                 }
                 if target.is_none() {
-                    if let Some(q) = det.push(to_point(&y)) {
+                    let p = to_point(&y);
+                    if let Some(q) = det.push(p) {
                         target = Some(k + (k0_index - k) % q);
                         if target == Some(k) {
                             y_record = Some(y);
                             break;
                         }
+                    } else if tighten_at == Some(k) {
+                        // Periodic at the probe's tolerance, not at the
+                        // shortcut's: go on from this strobe at the
+                        // record's rtol.
+                        tighten_at = None;
+                        let s = transient.stats();
+                        earlier.accepted_steps += s.accepted_steps;
+                        earlier.rejected_steps += s.rejected_steps;
+                        earlier.rhs_evaluations += s.rhs_evaluations;
+                        transient = Dopri5::new(
+                            model,
+                            ts,
+                            y,
+                            StepperOptions::new(model.tolerances(options.rtol, DEFAULT_ATOL_B1)),
+                        )?;
+                        k += 1;
+                        continue 'transient;
+                    } else if let Some(q) = probe.as_mut().and_then(|d| d.push(p)) {
+                        tighten_at = Some(k + probe.as_ref().map_or(0, |d| d.run_needed(q)));
+                        probe = None;
                     }
                 }
                 k += 1;
@@ -396,10 +438,10 @@ fn run_point(
         }
     }
     let (a, b) = (transient.stats(), stepper.stats());
-    point.steps = a.accepted_steps + b.accepted_steps;
-    point.rejected_steps = a.rejected_steps + b.rejected_steps;
-    point.rhs_evaluations = a.rhs_evaluations + b.rhs_evaluations;
-    finish_point(model, options, &section, point);
+    point.steps = earlier.accepted_steps + a.accepted_steps + b.accepted_steps;
+    point.rejected_steps = earlier.rejected_steps + a.rejected_steps + b.rejected_steps;
+    point.rhs_evaluations = earlier.rhs_evaluations + a.rhs_evaluations + b.rhs_evaluations;
+    finish_point(model, options, &section, point, Trig::Std);
     Ok(())
 }
 
@@ -411,6 +453,7 @@ pub(crate) fn finish_point(
     options: &BifurcationOptions,
     section: &[[f64; 4]],
     point: &mut BifurcationPoint,
+    trig: Trig,
 ) {
     let scale = dimensionless_scale(model);
     let b2 = model.params().stages[1].half_backlash_m;
@@ -431,13 +474,14 @@ pub(crate) fn finish_point(
         .fold(0.0, f64::max);
     // A period-1 section has zero spread: floor the tolerance.
     let tolerance = (options.period_tolerance_rel * spread).max(MIN_PERIOD_TOLERANCE_B1);
-    let c = classify_poincare(
+    let c = classify_poincare_with(
         section,
         &PoincareOptions {
             tolerance,
             max_period: options.max_period,
             ..PoincareOptions::default()
         },
+        trig,
     );
     match c {
         Ok(c) => {
@@ -475,6 +519,9 @@ pub(crate) struct ReturnDetector {
     per_forcing: usize,
     /// Consecutive returns required at every lag (before the one period).
     confirm: usize,
+    /// Return tolerance, b1 ([`SHORTCUT_RETURN_TOLERANCE_B1`] unless
+    /// [`Self::with_tolerance`] set another).
+    tolerance: f64,
     history: Vec<[f64; 4]>,
     /// Per lag index (lag = (index + 1) per_forcing): consecutive returns
     /// and the return distance at the start of the run.
@@ -499,27 +546,58 @@ impl ReturnDetector {
         Some(Self {
             per_forcing,
             confirm: confirm_strobes.ceil() as usize,
+            tolerance: SHORTCUT_RETURN_TOLERANCE_B1,
             history: vec![[0.0; 4]; lags * per_forcing],
             runs: vec![(0, 0.0); lags],
             pushed: 0,
         })
     }
 
+    /// The same detector, empty, with another return tolerance (b1); the
+    /// converged floor scales with it.
+    pub(crate) fn with_tolerance(&self, tolerance_b1: f64) -> Self {
+        Self {
+            tolerance: tolerance_b1,
+            history: vec![[0.0; 4]; self.history.len()],
+            runs: vec![(0, 0.0); self.runs.len()],
+            pushed: 0,
+            ..*self
+        }
+    }
+
+    /// Consecutive returns a period of `lag` strobes needs.
+    pub(crate) fn run_needed(&self, lag: usize) -> usize {
+        self.confirm.max(lag)
+    }
+
     /// Adds the next strobe point; returns the smallest accepted lag.
     pub(crate) fn push(&mut self, p: [f64; 4]) -> Option<usize> {
         let len = self.history.len();
+        let cur = self.pushed % len;
+        let far2 = self.tolerance * self.tolerance * (1.0 + 1e-12);
         let mut found = None;
         for (j, (run, d_first)) in self.runs.iter_mut().enumerate() {
             let lag = (j + 1) * self.per_forcing;
             if self.pushed < lag {
                 break;
             }
-            let old = &self.history[(self.pushed - lag) % len];
-            let d = (0..4)
+            // (pushed - lag) mod len without a division per lag (lag <= len).
+            let old = &self.history[if cur >= lag {
+                cur - lag
+            } else {
+                cur + len - lag
+            }];
+            let d2 = (0..4)
                 .map(|i| (p[i] - old[i]) * (p[i] - old[i]))
-                .sum::<f64>()
-                .sqrt();
-            if d > SHORTCUT_RETURN_TOLERANCE_B1 {
+                .sum::<f64>();
+            // Far returns skip the square root: d2 above tolerance^2 with a
+            // margin means d = sqrt(d2) > tolerance, as the test below.
+            if d2 > far2 {
+                *run = 0;
+                continue;
+            }
+            let d = d2.sqrt();
+            if d > self.tolerance {
                 *run = 0;
                 continue;
             }
@@ -530,12 +608,13 @@ impl ReturnDetector {
             if found.is_some() || *run < self.confirm.max(lag) {
                 continue;
             }
-            let converged = d <= SHORTCUT_CONVERGED_B1 || {
-                // Contraction per lag over the run (run - 1 strobes).
-                let periods = (*run - 1) as f64 / lag as f64;
-                let mu = (d / *d_first).powf(1.0 / periods);
-                mu < 1.0 && d * mu / (1.0 - mu) <= SHORTCUT_RETURN_TOLERANCE_B1
-            };
+            let converged =
+                d <= SHORTCUT_CONVERGED_B1 * (self.tolerance / SHORTCUT_RETURN_TOLERANCE_B1) || {
+                    // Contraction per lag over the run (run - 1 strobes).
+                    let periods = (*run - 1) as f64 / lag as f64;
+                    let mu = (d / *d_first).powf(1.0 / periods);
+                    mu < 1.0 && d * mu / (1.0 - mu) <= self.tolerance
+                };
             if converged {
                 found = Some(lag);
             }

@@ -13,8 +13,11 @@
 //! trajectories differ from the scalar path in their last bits and the
 //! marginal points of a sweep (at bifurcations, in the weakly
 //! quasi-periodic band) can change class as they do under any 1-ulp
-//! perturbation (docs/model.md, "Speed"). With [`StdMath`] the ensemble
-//! reproduces [`sweep_point`] bit for bit (a unit test checks it).
+//! perturbation (docs/model.md, "Speed"). The same goes for the PI
+//! controller's powers (vectorised `ln` / `exp` polynomials, [`poly_ln`],
+//! [`poly_exp`]) and the `sin_cos` of the points' 0-1 tests. With
+//! [`StdMath`] the ensemble reproduces [`sweep_point`] bit for bit (a unit
+//! test checks it).
 //!
 //! Written here because no crate integrates an ensemble of ODEs with
 //! per-lane adaptive steps and this model's discontinuity handling;
@@ -25,8 +28,9 @@
 //! a step never crosses a pulse edge (it lands on it), so every stage sees
 //! the state the scalar right-hand side computes per stage.
 
-use super::bifurcation::ReturnDetector;
+use super::analysis::Trig;
 use super::bifurcation::{finish_point, sweep_point, BifurcationOptions, BifurcationPoint};
+use super::bifurcation::{ReturnDetector, SHORTCUT_PROBE_TOLERANCE_B1};
 use super::dynamics::{dead_zone, LaneCoefficients, PulseTrain};
 use super::integrator::dopri5::{
     A21, A31, A32, A41, A42, A43, A51, A52, A53, A54, A61, A62, A63, A64, A65, A71, A73, A74, A75,
@@ -62,6 +66,21 @@ pub(crate) trait LaneMath {
     fn controller(err: f64, facold: f64) -> (f64, f64);
     /// `err^EXPO1` of a rejected step.
     fn reject_power(err: f64) -> f64;
+    /// The `sin_cos` of the points' 0-1 tests.
+    const ZERO_ONE_TRIG: Trig;
+    /// [`Self::controller`] and [`Self::reject_power`] of every lane:
+    /// `(ratio, next facold, reject power)`, computed in the trial (which
+    /// is compiled for AVX2) so an implementation can vectorise them; a
+    /// lane's values are used only where its error is finite.
+    #[inline(always)]
+    fn controller_lanes(err: &V, facold: &V) -> (V, V, V) {
+        let mut out = ([0.0; LANES], [0.0; LANES], [0.0; LANES]);
+        for l in 0..LANES {
+            (out.0[l], out.1[l]) = Self::controller(err[l], facold[l]);
+            out.2[l] = Self::reject_power(err[l]);
+        }
+        out
+    }
 }
 
 /// The standard library's (glibc's) `sin_cos`, element by element, and
@@ -69,6 +88,8 @@ pub(crate) trait LaneMath {
 pub(crate) struct StdMath;
 
 impl LaneMath for StdMath {
+    const ZERO_ONE_TRIG: Trig = Trig::Std;
+
     fn initial_facold() -> f64 {
         FACOLD_MIN
     }
@@ -144,6 +165,8 @@ use musl::*;
 /// docs/model.md "Speed"); the step sizes differ from `powf`'s in the
 /// last bits only.
 impl LaneMath for PolyMath {
+    const ZERO_ONE_TRIG: Trig = Trig::Poly;
+
     fn initial_facold() -> f64 {
         FACOLD_MIN.ln()
     }
@@ -166,6 +189,32 @@ impl LaneMath for PolyMath {
     #[inline]
     fn reject_power(err: f64) -> f64 {
         (EXPO1 * err.ln()).exp()
+    }
+
+    /// Branch-free `ln` and `exp` polynomials ([`poly_ln`], [`poly_exp`])
+    /// that LLVM vectorises, instead of glibc's scalar calls (~10 % of a
+    /// one-core sweep's profile). Errors below `CONTROLLER_ERR_MIN` and
+    /// above `CONTROLLER_ERR_MAX` are clamped first: the controller's
+    /// clamps (`FAC_MIN`, `FAC_MAX`) give the same step factor at either
+    /// bound as beyond it.
+    #[inline(always)]
+    fn controller_lanes(err: &V, ln_facold: &V) -> (V, V, V) {
+        let mut ratio = [0.0; LANES];
+        let mut next = [0.0; LANES];
+        let mut reject = [0.0; LANES];
+        let ln_facold_min = FACOLD_MIN.ln();
+        for l in 0..LANES {
+            let e = err[l].clamp(CONTROLLER_ERR_MIN, CONTROLLER_ERR_MAX);
+            let ln_err = poly_ln(e);
+            ratio[l] = poly_exp(EXPO1 * ln_err - BETA * ln_facold[l]);
+            next[l] = if err[l] > FACOLD_MIN {
+                ln_err
+            } else {
+                ln_facold_min
+            };
+            reject[l] = poly_exp(EXPO1 * ln_err);
+        }
+        (ratio, next, reject)
     }
 
     #[inline(always)]
@@ -201,6 +250,83 @@ impl LaneMath for PolyMath {
         }
         (s, c)
     }
+}
+
+/// Smallest error the vectorised controller takes: below it the step
+/// factor is `FAC_MAX` already (err^EXPO1 / facold^BETA / SAFETY < 1 /
+/// FAC_MAX for err < 8e-8 at any facold <= 1).
+const CONTROLLER_ERR_MIN: f64 = 1e-30;
+/// Largest: above ~7e3 a rejected step's factor is `FAC_MIN` already.
+const CONTROLLER_ERR_MAX: f64 = 1e10;
+/// ln 2 in two parts (fdlibm `e_log.c` / `e_exp.c` ln2_hi, ln2_lo): the
+/// high part has 32 significant bits, so n ln2_hi is exact for |n| < 2^20.
+#[allow(clippy::excessive_precision)]
+const LN2_HI: f64 = 6.931_471_803_691_238_164_90e-01;
+#[allow(clippy::excessive_precision)]
+const LN2_LO: f64 = 1.908_214_929_270_587_700_02e-10;
+
+/// ln x for a positive normal x, branch-free: x = 2^e m with m in
+/// [sqrt(1/2), sqrt(2)), ln m = 2 atanh s, s = (m - 1) / (m + 1),
+/// |s| <= 0.1716, by its series to s^23 (truncation below 1e-18 relative).
+/// Relative error ~1e-16 (unit test against the standard library).
+#[inline(always)]
+pub(crate) fn poly_ln(x: f64) -> f64 {
+    const MANTISSA: u64 = (1 << 52) - 1;
+    const ONE: u64 = 0x3ff0_0000_0000_0000;
+    // 2^52 as a double: from_bits(TWO52 | n) = 2^52 + n for n < 2^52.
+    const TWO52: u64 = 0x4330_0000_0000_0000;
+    let bits = x.to_bits();
+    let m = f64::from_bits((bits & MANTISSA) | ONE);
+    let e = f64::from_bits(TWO52 | (bits >> 52)) - (4_503_599_627_370_496.0 + 1023.0);
+    let big = m > std::f64::consts::SQRT_2;
+    let m = if big { 0.5 * m } else { m };
+    let e = if big { e + 1.0 } else { e };
+    let s = (m - 1.0) / (m + 1.0);
+    let z = s * s;
+    // 1 + z/3 + z^2/5 + ... + z^11/23 by Horner, written out so the
+    // lane loop vectorises.
+    let p = 1.0 / 21.0 + z * (1.0 / 23.0);
+    let p = 1.0 / 19.0 + z * p;
+    let p = 1.0 / 17.0 + z * p;
+    let p = 1.0 / 15.0 + z * p;
+    let p = 1.0 / 13.0 + z * p;
+    let p = 1.0 / 11.0 + z * p;
+    let p = 1.0 / 9.0 + z * p;
+    let p = 1.0 / 7.0 + z * p;
+    let p = 1.0 / 5.0 + z * p;
+    let p = 1.0 / 3.0 + z * p;
+    let p = 1.0 + z * p;
+    e * LN2_HI + (2.0 * s * p + e * LN2_LO)
+}
+
+/// e^y for |y| < 700, branch-free: y = n ln 2 + r, |r| <= ln2 / 2, e^r by
+/// its Taylor series to r^14 (truncation below 1e-18 relative), times 2^n
+/// built from the exponent bits. Relative error ~1e-16 (unit test).
+#[inline(always)]
+pub(crate) fn poly_exp(y: f64) -> f64 {
+    let shifted = y * std::f64::consts::LOG2_E + ROUND_MAGIC;
+    let n = shifted - ROUND_MAGIC;
+    let r = (y - n * LN2_HI) - n * LN2_LO;
+    // 1 + r (1 + r/2 (1 + r/3 (... (1 + r/14)))), written out so the
+    // lane loop vectorises.
+    let p = 1.0 + r * (1.0 / 14.0);
+    let p = 1.0 + (p * r) * (1.0 / 13.0);
+    let p = 1.0 + (p * r) * (1.0 / 12.0);
+    let p = 1.0 + (p * r) * (1.0 / 11.0);
+    let p = 1.0 + (p * r) * (1.0 / 10.0);
+    let p = 1.0 + (p * r) * (1.0 / 9.0);
+    let p = 1.0 + (p * r) * (1.0 / 8.0);
+    let p = 1.0 + (p * r) * (1.0 / 7.0);
+    let p = 1.0 + (p * r) * (1.0 / 6.0);
+    let p = 1.0 + (p * r) * (1.0 / 5.0);
+    let p = 1.0 + (p * r) * (1.0 / 4.0);
+    let p = 1.0 + (p * r) * (1.0 / 3.0);
+    let p = 1.0 + (p * r) * 0.5;
+    let p = 1.0 + p * r;
+    // The low bits of `shifted` hold n + 2^51; shifting by 52 keeps
+    // (n + 1023) mod 2^12, the biased exponent of 2^n.
+    let scale = f64::from_bits(shifted.to_bits().wrapping_add(1023) << 52);
+    p * scale
 }
 
 /// The right-hand side's coefficients, one lane per point
@@ -310,6 +436,8 @@ struct TrialIn {
     k1: [V; 4],
     atol: [V; 4],
     rtol: V,
+    /// The controller's remembered error per lane (`Lane::facold`).
+    facold: V,
 }
 
 /// Results of one lockstep trial step: new state, stages, error norm.
@@ -318,6 +446,11 @@ struct TrialOut {
     y_new: [V; 4],
     k: [[V; 4]; 7],
     err: V,
+    /// `LaneMath::controller_lanes` of `err`: accepted-step ratio, next
+    /// facold, rejected-step power.
+    ratio: V,
+    next_facold: V,
+    reject_power: V,
 }
 
 /// `y + h * sum_j a_j k_j` per component and lane.
@@ -388,6 +521,7 @@ fn trial_impl<S: LaneMath>(p: &LaneParams, inp: &TrialIn, out: &mut TrialOut) {
     }
     out.y_new = y_new;
     out.err = std::array::from_fn(|l| (sum[l] / 4.0).sqrt());
+    (out.ratio, out.next_facold, out.reject_power) = S::controller_lanes(&out.err, &inp.facold);
 }
 
 /// The trial compiled for AVX2 (same operations, no FMA contraction:
@@ -462,6 +596,10 @@ struct Lane<'a> {
     record_tol: Tolerances<4>,
     detector: Option<ReturnDetector>,
     det: Option<ReturnDetector>,
+    /// The transient's tightening probe (`sweep_point`'s `probe`).
+    probe: Option<ReturnDetector>,
+    /// The strobe at which the transient tightens (`sweep_point`'s `tighten_at`).
+    tighten_at: Option<usize>,
     /// Next transient strobe index and the shortcut's target index.
     k: usize,
     target_k: Option<usize>,
@@ -522,6 +660,9 @@ impl<'a> Ensemble<'a> {
                 y_new: z,
                 k: [z; 7],
                 err: [0.0; LANES],
+                ratio: [0.0; LANES],
+                next_facold: [0.0; LANES],
+                reject_power: [0.0; LANES],
             },
             trial: pick_trial::<S>(),
         }
@@ -579,6 +720,14 @@ impl<'a> Ensemble<'a> {
             t_last: (k0 + (strobes - 1) as f64) * strobe_s,
             scale: dimensionless_scale(model),
             record_tol: model.tolerances(options.rtol, DEFAULT_ATOL_B1),
+            probe: (transient_rtol > options.rtol)
+                .then(|| {
+                    detector
+                        .as_ref()
+                        .map(|d| d.with_tolerance(SHORTCUT_PROBE_TOLERANCE_B1))
+                })
+                .flatten(),
+            tighten_at: None,
             det: detector.clone(),
             detector,
             k: 1,
@@ -704,8 +853,10 @@ impl<'a> Ensemble<'a> {
                         let (mut k, mut target_k) = (lane.k, lane.target_k);
                         let (k0_index, strobe_s, t, scale) =
                             (lane.k0_index, lane.strobe_s, lane.t, lane.scale);
+                        let mut tighten = None;
                         while k < k0_index && (k as f64) * strobe_s <= t {
-                            let y = self.strobe_state(l, k as f64 * strobe_s);
+                            let ts = k as f64 * strobe_s;
+                            let y = self.strobe_state(l, ts);
                             if target_k == Some(k) {
                                 y_record = Some(y);
                                 break;
@@ -720,6 +871,17 @@ impl<'a> Ensemble<'a> {
                                         y_record = Some(y);
                                         break;
                                     }
+                                } else if lane.tighten_at == Some(k) {
+                                    lane.tighten_at = None;
+                                    tighten = Some((ts, y));
+                                    k += 1;
+                                    break;
+                                } else if let Some(q) = lane.probe.as_mut().and_then(|d| d.push(p))
+                                {
+                                    lane.tighten_at = Some(
+                                        k + lane.probe.as_ref().map_or(0, |d| d.run_needed(q)),
+                                    );
+                                    lane.probe = None;
                                 }
                             }
                             k += 1;
@@ -727,6 +889,22 @@ impl<'a> Ensemble<'a> {
                         let lane = self.lanes[l].as_mut().expect("active lane");
                         lane.k = k;
                         lane.target_k = target_k;
+                        if let Some((ts, y)) = tighten {
+                            // `sweep_point`: a new `Dopri5` at this strobe
+                            // with the record's tolerances.
+                            lane.t = ts;
+                            lane.t_old = ts;
+                            lane.h_old = 0.0;
+                            lane.tol = lane.record_tol;
+                            lane.facold = S::initial_facold();
+                            lane.reject_last = false;
+                            lane.attempts = 0;
+                            lane.need_k1 = true;
+                            lane.need_h0 = true;
+                            lane.rhs_evaluations += 2;
+                            set_lane(&mut self.y, l, &y);
+                            return Event::Running;
+                        }
                     }
                     let lane = self.lanes[l].as_ref().expect("active lane");
                     if y_record.is_none() && lane.t >= lane.t_record {
@@ -839,7 +1017,7 @@ impl<'a> Ensemble<'a> {
         let h = lane.h_try;
         let finite = err.is_finite() && all_finite(&y_new) && all_finite(&k7);
         if finite && err <= 1.0 {
-            let (ratio, facold) = S::controller(err, lane.facold);
+            let (ratio, facold) = (self.out.ratio[l], self.out.next_facold[l]);
             let fac = (ratio / SAFETY).clamp(1.0 / FAC_MAX, 1.0 / FAC_MIN);
             let mut h_new = h / fac;
             lane.facold = facold;
@@ -866,7 +1044,7 @@ impl<'a> Ensemble<'a> {
         lane.rejected += 1;
         lane.reject_last = true;
         let shrink = if finite {
-            (S::reject_power(err) / SAFETY).min(1.0 / FAC_MIN)
+            (self.out.reject_power[l] / SAFETY).min(1.0 / FAC_MIN)
         } else {
             1.0 / FAC_MIN
         };
@@ -883,7 +1061,11 @@ impl<'a> Ensemble<'a> {
     }
 
     /// Ends lane `l`'s point: the finished point, or the failed one.
-    fn finish(&mut self, l: usize, failure: Option<IntegratorError>) -> (usize, BifurcationPoint) {
+    fn finish<S: LaneMath>(
+        &mut self,
+        l: usize,
+        failure: Option<IntegratorError>,
+    ) -> (usize, BifurcationPoint) {
         let mut lane = self.lanes[l].take().expect("active lane");
         match failure {
             Some(e) => {
@@ -899,7 +1081,13 @@ impl<'a> Ensemble<'a> {
                 lane.point.steps = lane.accepted;
                 lane.point.rejected_steps = lane.rejected;
                 lane.point.rhs_evaluations = lane.rhs_evaluations;
-                finish_point(lane.model, self.options, &lane.section, &mut lane.point);
+                finish_point(
+                    lane.model,
+                    self.options,
+                    &lane.section,
+                    &mut lane.point,
+                    S::ZERO_ONE_TRIG,
+                );
             }
         }
         (lane.index, lane.point)
@@ -953,11 +1141,11 @@ impl<'a> Ensemble<'a> {
                             }
                         }
                         Ok(Event::Done) => {
-                            results.push(self.finish(l, None));
+                            results.push(self.finish::<S>(l, None));
                             progress();
                         }
                         Err(e) => {
-                            results.push(self.finish(l, Some(e)));
+                            results.push(self.finish::<S>(l, Some(e)));
                             progress();
                         }
                     }
@@ -975,6 +1163,7 @@ impl<'a> Ensemble<'a> {
                 k1: self.k1,
                 atol: [[1.0; LANES]; 4],
                 rtol: [0.0; LANES],
+                facold: [1.0; LANES],
             };
             for (l, lane) in self.lanes.iter().enumerate() {
                 let Some(lane) = lane.as_ref().filter(|x| x.ready) else {
@@ -989,6 +1178,7 @@ impl<'a> Ensemble<'a> {
                     inp.atol[i][l] = lane.tol.atol[i];
                 }
                 inp.rtol[l] = lane.tol.rtol;
+                inp.facold[l] = lane.facold;
             }
             (self.trial)(&self.params, &inp, &mut self.out);
             for l in 0..LANES {
@@ -998,11 +1188,11 @@ impl<'a> Ensemble<'a> {
                 match self.conclude::<S>(l) {
                     Ok(Event::Running) => {}
                     Ok(Event::Done) => {
-                        results.push(self.finish(l, None));
+                        results.push(self.finish::<S>(l, None));
                         progress();
                     }
                     Err(e) => {
-                        results.push(self.finish(l, Some(e)));
+                        results.push(self.finish::<S>(l, Some(e)));
                         progress();
                     }
                 }
@@ -1078,6 +1268,26 @@ mod tests {
     use crate::model::bifurcation::{bifurcation_sweep, SHORTCUT_RETURN_TOLERANCE_B1};
     use crate::model::orbit::OrbitClass;
     use crate::model::{ModelParams, Span, Speed, ToothFault, DEFAULT_FAULT_DEGREE};
+
+    #[test]
+    fn poly_ln_and_exp_match_std() {
+        let mut worst = (0.0f64, 0.0f64);
+        let mut x = CONTROLLER_ERR_MIN;
+        while x <= CONTROLLER_ERR_MAX {
+            for v in [x, x * std::f64::consts::SQRT_2, x.next_up(), x.next_down()] {
+                let l = poly_ln(v);
+                worst.0 = worst.0.max((l - v.ln()).abs() / v.ln().abs().max(1.0));
+            }
+            x *= 1.013;
+        }
+        let mut y = -60.0;
+        while y <= 60.0 {
+            let e = poly_exp(y);
+            worst.1 = worst.1.max((e - y.exp()).abs() / y.exp());
+            y += 0.000_37;
+        }
+        assert!(worst.0 < 1e-15 && worst.1 < 1e-15, "{worst:?}");
+    }
 
     #[test]
     fn poly_sin_cos_is_within_two_ulp_of_std() {
@@ -1199,6 +1409,7 @@ mod tests {
             k1: z,
             atol: z,
             rtol: [0.0; LANES],
+            facold: [0.0; LANES],
         };
         for (l, m) in models.iter().enumerate() {
             params.set(l, &m.lane_coefficients().unwrap());
@@ -1213,18 +1424,26 @@ mod tests {
             set_lane(&mut inp.y, l, &y);
             set_lane(&mut inp.atol, l, &tol.atol);
             inp.rtol[l] = tol.rtol;
+            inp.facold[l] = (l as f64 - 9.0) * 0.7;
         }
         inp.k1 = rhs::<PolyMath>(&params, &inp.t, &inp.y, &inp.on);
         let zero = || TrialOut {
             y_new: z,
             k: [z; 7],
             err: [0.0; LANES],
+            ratio: [0.0; LANES],
+            next_facold: [0.0; LANES],
+            reject_power: [0.0; LANES],
         };
         let (mut a, mut b) = (zero(), zero());
         trial_portable::<PolyMath>(&params, &inp, &mut a);
         (pick_trial::<PolyMath>())(&params, &inp, &mut b);
         let bits = |o: &TrialOut| {
-            let mut v: Vec<u64> = o.err.iter().map(|x| x.to_bits()).collect();
+            let mut v: Vec<u64> = [o.err, o.ratio, o.next_facold, o.reject_power]
+                .iter()
+                .flatten()
+                .map(|x| x.to_bits())
+                .collect();
             for c in o.k.iter().chain(std::iter::once(&o.y_new)) {
                 v.extend(c.iter().flatten().map(|x| x.to_bits()));
             }
