@@ -171,20 +171,33 @@ pub fn write_csv_table(
         let header: Vec<String> = meta.columns.iter().map(header_cell).collect();
         w.write_all(header.join(",").as_bytes())?;
         w.write_all(b"\n")?;
-        let mut line = String::new();
+        // Rows are formatted into one chunk written when full: a few large
+        // writes instead of a buffered write per row (a 50 s recording is
+        // 25,600 rows, 2.1 MB; BufWriter passes chunks this large straight
+        // to the file).
+        let mut chunk = String::with_capacity(CSV_CHUNK_BYTES + CSV_ROW_MAX_BYTES);
         for k in 0..rows {
-            line.clear();
-            crate::recording::csv::format_f64(index(k), &mut line);
+            crate::recording::csv::format_f64(index(k), &mut chunk);
             for c in columns {
-                line.push(',');
-                crate::recording::csv::format_f64(c[k], &mut line);
+                chunk.push(',');
+                crate::recording::csv::format_f64(c[k], &mut chunk);
             }
-            line.push('\n');
-            w.write_all(line.as_bytes())?;
+            chunk.push('\n');
+            if chunk.len() >= CSV_CHUNK_BYTES {
+                w.write_all(chunk.as_bytes())?;
+                chunk.clear();
+            }
         }
-        Ok(())
+        w.write_all(chunk.as_bytes())
     })
 }
+
+/// Size at which [`write_csv_table`] writes its formatted rows, bytes: 256
+/// KiB, 9 writes for a 50 s recording instead of 245 of BufWriter's 8 KiB.
+const CSV_CHUNK_BYTES: usize = 1 << 18;
+/// Room for one more row past [`CSV_CHUNK_BYTES`] before the chunk grows,
+/// bytes (a row of four shortest-round-trip cells is under 100).
+const CSV_ROW_MAX_BYTES: usize = 1 << 10;
 
 /// Temporary files are created 0600; a finished output gets the mode an
 /// ordinary `File::create` would give it (0666 less the umask, read here as
