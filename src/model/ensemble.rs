@@ -68,6 +68,9 @@ pub(crate) trait LaneMath {
     fn reject_power(err: f64) -> f64;
     /// The `sin_cos` of the points' 0-1 tests.
     const ZERO_ONE_TRIG: Trig;
+    /// Whether the trial's stage sums use fused multiply-adds (one
+    /// rounding: not `Dopri5`'s bits, so only where those are not needed).
+    const FUSED: bool;
     /// [`Self::controller`] and [`Self::reject_power`] of every lane:
     /// `(ratio, next facold, reject power)`, computed in the trial (which
     /// is compiled for AVX2) so an implementation can vectorise them; a
@@ -89,6 +92,7 @@ pub(crate) struct StdMath;
 
 impl LaneMath for StdMath {
     const ZERO_ONE_TRIG: Trig = Trig::Std;
+    const FUSED: bool = false;
 
     fn initial_facold() -> f64 {
         FACOLD_MIN
@@ -166,6 +170,7 @@ use musl::*;
 /// last bits only.
 impl LaneMath for PolyMath {
     const ZERO_ONE_TRIG: Trig = Trig::Poly;
+    const FUSED: bool = true;
 
     fn initial_facold() -> f64 {
         FACOLD_MIN.ln()
@@ -455,18 +460,30 @@ struct TrialOut {
 
 /// `y + h * sum_j a_j k_j` per component and lane.
 #[inline(always)]
-fn combine<const J: usize>(y: &[V; 4], h: &V, k: &[[V; 4]; 7], a: [f64; J]) -> [V; 4] {
+fn combine<S: LaneMath, const J: usize>(y: &[V; 4], h: &V, k: &[[V; 4]; 7], a: [f64; J]) -> [V; 4] {
     let mut out = [[0.0; LANES]; 4];
     for i in 0..4 {
         for l in 0..LANES {
             let mut acc = a[0] * k[0][i][l];
             for j in 1..J {
-                acc += a[j] * k[j][i][l];
+                acc = madd::<S>(a[j], k[j][i][l], acc);
             }
-            out[i][l] = y[i][l] + h[l] * acc;
+            out[i][l] = madd::<S>(h[l], acc, y[i][l]);
         }
     }
     out
+}
+
+/// `a b + c`, fused (one rounding) when `S::FUSED`: the AVX2 build's
+/// `vfmadd`, and the correctly rounded `fma` of the C library in the
+/// portable build, so both give the same bits.
+#[inline(always)]
+fn madd<S: LaneMath>(a: f64, b: f64, c: f64) -> f64 {
+    if S::FUSED {
+        a.mul_add(b, c)
+    } else {
+        a * b + c
+    }
 }
 
 /// One Dormand-Prince trial for all lanes (`Dopri5::trial`'s arithmetic).
@@ -479,42 +496,41 @@ fn trial_impl<S: LaneMath>(p: &LaneParams, inp: &TrialIn, out: &mut TrialOut) {
     let mut ys = [[0.0; LANES]; 4];
     for i in 0..4 {
         for l in 0..LANES {
-            ys[i][l] = inp.y[i][l] + h[l] * A21 * k[0][i][l];
+            ys[i][l] = madd::<S>(h[l] * A21, k[0][i][l], inp.y[i][l]);
         }
     }
     k[1] = rhs::<S>(p, &tc(C2), &ys, &inp.on);
-    let ys = combine(&inp.y, h, k, [A31, A32]);
+    let ys = combine::<S, 2>(&inp.y, h, k, [A31, A32]);
     k[2] = rhs::<S>(p, &tc(C3), &ys, &inp.on);
-    let ys = combine(&inp.y, h, k, [A41, A42, A43]);
+    let ys = combine::<S, 3>(&inp.y, h, k, [A41, A42, A43]);
     k[3] = rhs::<S>(p, &tc(C4), &ys, &inp.on);
-    let ys = combine(&inp.y, h, k, [A51, A52, A53, A54]);
+    let ys = combine::<S, 4>(&inp.y, h, k, [A51, A52, A53, A54]);
     k[4] = rhs::<S>(p, &tc(C5), &ys, &inp.on);
-    let ys = combine(&inp.y, h, k, [A61, A62, A63, A64, A65]);
+    let ys = combine::<S, 5>(&inp.y, h, k, [A61, A62, A63, A64, A65]);
     k[5] = rhs::<S>(p, &tc(1.0), &ys, &inp.on);
     // b_2 = 0: the fifth-order weights skip k2 (index 1).
     let mut y_new = [[0.0; LANES]; 4];
     for i in 0..4 {
         for l in 0..LANES {
-            y_new[i][l] = inp.y[i][l]
-                + h[l]
-                    * (A71 * k[0][i][l]
-                        + A73 * k[2][i][l]
-                        + A74 * k[3][i][l]
-                        + A75 * k[4][i][l]
-                        + A76 * k[5][i][l]);
+            let acc = A71 * k[0][i][l];
+            let acc = madd::<S>(A73, k[2][i][l], acc);
+            let acc = madd::<S>(A74, k[3][i][l], acc);
+            let acc = madd::<S>(A75, k[4][i][l], acc);
+            let acc = madd::<S>(A76, k[5][i][l], acc);
+            y_new[i][l] = madd::<S>(h[l], acc, inp.y[i][l]);
         }
     }
     k[6] = rhs::<S>(p, &tc(1.0), &y_new, &inp.on);
     let mut sum = [0.0; LANES];
     for i in 0..4 {
         for l in 0..LANES {
-            let e = h[l]
-                * (E1 * k[0][i][l]
-                    + E3 * k[2][i][l]
-                    + E4 * k[3][i][l]
-                    + E5 * k[4][i][l]
-                    + E6 * k[5][i][l]
-                    + E7 * k[6][i][l]);
+            let acc = E1 * k[0][i][l];
+            let acc = madd::<S>(E3, k[2][i][l], acc);
+            let acc = madd::<S>(E4, k[3][i][l], acc);
+            let acc = madd::<S>(E5, k[4][i][l], acc);
+            let acc = madd::<S>(E6, k[5][i][l], acc);
+            let acc = madd::<S>(E7, k[6][i][l], acc);
+            let e = h[l] * acc;
             let sk = inp.atol[i][l] + inp.rtol[l] * inp.y[i][l].abs().max(y_new[i][l].abs());
             sum[l] += (e / sk) * (e / sk);
         }
@@ -524,10 +540,12 @@ fn trial_impl<S: LaneMath>(p: &LaneParams, inp: &TrialIn, out: &mut TrialOut) {
     (out.ratio, out.next_facold, out.reject_power) = S::controller_lanes(&out.err, &inp.facold);
 }
 
-/// The trial compiled for AVX2 (same operations, no FMA contraction:
-/// Rust never fuses, so the bits equal the portable build's).
+/// The trial compiled for AVX2 and FMA (same operations: Rust never
+/// contracts `a * b + c` itself, and the explicit fused multiply-adds of
+/// `S::FUSED` round once in both builds, so the bits equal the portable
+/// build's).
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,fma")]
 fn trial_avx2<S: LaneMath>(p: &LaneParams, inp: &TrialIn, out: &mut TrialOut) {
     trial_impl::<S>(p, inp, out)
 }
@@ -542,8 +560,9 @@ type TrialFn = fn(&LaneParams, &TrialIn, &mut TrialOut);
 fn pick_trial<S: LaneMath>() -> TrialFn {
     #[cfg(target_arch = "x86_64")]
     {
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU has AVX2 (checked just above).
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
+            // SAFETY: the CPU has AVX2 and FMA (checked just above).
             return |p, inp, out| unsafe { trial_avx2::<S>(p, inp, out) };
         }
     }
