@@ -132,8 +132,10 @@ pub struct BifurcationOptions {
     pub periodic_shortcut: bool,
     /// Lockstep ensembles (default true): [`super::ensemble::LANES`] points
     /// per thread integrated at once in SIMD lanes, with a vectorised
-    /// polynomial `sin_cos` (~1 ulp, not glibc's bits), otherwise the same
-    /// algorithm as [`sweep_point`]. False: one point at a time by
+    /// polynomial `sin_cos` (~1 ulp, not glibc's bits), polynomial `ln` /
+    /// `exp` in the step controller, fused multiply-adds in the stage sums
+    /// and the polynomial `sin_cos` in the points' 0-1 tests, otherwise the
+    /// same algorithm as [`sweep_point`]. False: one point at a time by
     /// [`sweep_point`], the model's own right-hand side, bit for bit the
     /// arithmetic of `orbit` and `simulate`.
     pub lockstep: bool,
