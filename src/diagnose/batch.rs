@@ -446,9 +446,8 @@ pub fn diagnose_recording(
         None,
         &mut ws.planner,
         |speed_rpm, profile| -> Result<IndicatorTable, crate::Error> {
-            let tracked =
-                crate::tracking::tracked_recording(rec, settings.tacho.as_ref(), profile)
-                    .map_err(super::DiagnoseError::from)?;
+            let tracked = crate::tracking::tracked_recording(rec, settings.tacho.as_ref(), profile)
+                .map_err(super::DiagnoseError::from)?;
             Ok(gear_indicators(
                 tracked.as_ref().unwrap_or(rec),
                 gearbox,

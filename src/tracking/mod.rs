@@ -318,7 +318,7 @@ pub const MIN_TRACKING_SAMPLES: usize = 4 * ridge::MIN_FRAME_LEN;
 ///
 /// # Errors
 /// [`TrackingError::TooShort`], [`TrackingError::Kinematics`].
-pub fn estimate_profile<S: AsRef<[f64]>>(
+pub fn estimate_profile<S: AsRef<[f64]> + Sync>(
     channels: &[S],
     sample_rate_hz: f64,
     gearbox: &Gearbox,

@@ -155,7 +155,7 @@ fn median(values: &mut [f64]) -> f64 {
 /// centres the search (+-[`RIDGE_SEARCH_FRACTION`]) unless `search_rpm` is
 /// given. Returns `None` when the record is too short for
 /// [`MIN_FRAMES`] frames or no candidate speed has a harmonic below Nyquist.
-pub fn coarse_ridge<S: AsRef<[f64]>>(
+pub fn coarse_ridge<S: AsRef<[f64]> + Sync>(
     channels: &[S],
     sample_rate_hz: f64,
     mesh_orders: &[f64],
@@ -224,16 +224,8 @@ pub fn coarse_ridge<S: AsRef<[f64]>>(
             x.sin() * x.sin()
         })
         .collect();
-    let mut time = fft.make_input_vec();
-    let mut freq = fft.make_output_vec();
-    let mut scratch = fft.make_scratch_vec();
-    let mut power = vec![0.0; bins];
-    let mut combined = vec![0.0; bins];
-    let mut sort_buf = vec![0.0; bins.max(2 * LOCAL_FLOOR_HALF_BINS + 1)];
     // Per frame and axis the normalised power, kept for the strengths.
     let mut axis_power: Vec<Vec<f64>> = vec![vec![0.0; bins * frames]; n_axes];
-    let mut raw_speed = Vec::with_capacity(frames);
-    let mut frame_time_s = Vec::with_capacity(frames);
     let harmonic_list: Vec<f64> = mesh_orders
         .iter()
         .flat_map(|&o| (1..=RIDGE_HARMONICS).map(move |h| o * h as f64))
@@ -246,77 +238,106 @@ pub fn coarse_ridge<S: AsRef<[f64]>>(
         let k = u as usize;
         (k + 1 < p.len()).then(|| p[k] + (u - k as f64) * (p[k + 1] - p[k]))
     };
-    for frame in 0..frames {
-        let start = frame * hop;
-        combined.iter_mut().for_each(|v| *v = 0.0);
-        for (c, ch) in channels.iter().enumerate() {
-            let x = &ch.as_ref()[start..start + frame_len];
-            let mean = x.iter().sum::<f64>() / frame_len as f64;
-            for ((t, &v), &w) in time.iter_mut().zip(x).zip(&window) {
-                *t = (v - mean) * w;
-            }
-            fft.process_with_scratch(&mut time, &mut freq, &mut scratch)
-                .expect("buffer lengths match the plan");
-            for (p, z) in power.iter_mut().zip(&freq) {
-                *p = z.norm_sqr();
-            }
-            sort_buf[..bins].copy_from_slice(&power);
-            let floor = median(&mut sort_buf[1..bins]).max(f64::MIN_POSITIVE);
-            let dst = &mut axis_power[c][frame * bins..(frame + 1) * bins];
-            for ((d, s), p) in dst.iter_mut().zip(combined.iter_mut()).zip(&power) {
-                *d = p / floor;
-                *s += p / floor;
-            }
-        }
-        let score = |r: f64| -> f64 {
-            let (mut total, mut count) = (0.0, 0usize);
-            for &o in &harmonic_list {
-                if let Some(p) = interp(&combined, o * r / SECONDS_PER_MINUTE) {
-                    total += (1.0 + p / n_axes as f64).ln();
-                    count += 1;
+    // Frames side by side (each independent; scratch buffers per thread):
+    // per frame its speed and each axis' normalised power.
+    use rayon::prelude::*;
+    let sort_len = bins.max(2 * LOCAL_FLOOR_HALF_BINS + 1);
+    let per_frame: Vec<Option<(f64, Vec<Vec<f64>>)>> = (0..frames)
+        .into_par_iter()
+        .map_init(
+            || {
+                (
+                    fft.make_input_vec(),
+                    fft.make_output_vec(),
+                    fft.make_scratch_vec(),
+                    vec![0.0; bins],
+                    vec![0.0; sort_len],
+                )
+            },
+            |(time, freq, scratch, power, sort_buf), frame| {
+                let start = frame * hop;
+                let mut combined = vec![0.0; bins];
+                let mut rows = Vec::with_capacity(n_axes);
+                for ch in channels {
+                    let x = &ch.as_ref()[start..start + frame_len];
+                    let mean = x.iter().sum::<f64>() / frame_len as f64;
+                    for ((t, &v), &w) in time.iter_mut().zip(x).zip(&window) {
+                        *t = (v - mean) * w;
+                    }
+                    fft.process_with_scratch(time, freq, scratch)
+                        .expect("buffer lengths match the plan");
+                    for (p, z) in power.iter_mut().zip(freq.iter()) {
+                        *p = z.norm_sqr();
+                    }
+                    sort_buf[..bins].copy_from_slice(power);
+                    let floor = median(&mut sort_buf[1..bins]).max(f64::MIN_POSITIVE);
+                    let row: Vec<f64> = power.iter().map(|p| p / floor).collect();
+                    for (s, r) in combined.iter_mut().zip(&row) {
+                        *s += r;
+                    }
+                    rows.push(row);
                 }
-            }
-            if count == 0 {
-                f64::NEG_INFINITY
-            } else {
-                total / count as f64
-            }
-        };
-        // Every COARSE_STRIDE-th candidate, then every one around the best
-        // of those (the score's peak is a Hann main lobe of 4 bins at the
-        // highest harmonic, 16 fine steps: a stride of 4 cannot step over it).
-        let (mut best_i, mut best) = (0usize, f64::NEG_INFINITY);
-        for i in (0..candidates).step_by(COARSE_STRIDE) {
-            let s = score(lo + i as f64 * step);
-            if s > best {
-                best = s;
-                best_i = i;
-            }
-        }
-        let (a, b) = (
-            best_i.saturating_sub(COARSE_STRIDE),
-            (best_i + COARSE_STRIDE).min(candidates - 1),
-        );
-        for i in a..=b {
-            let s = score(lo + i as f64 * step);
-            if s > best {
-                best = s;
-                best_i = i;
-            }
-        }
-        if !best.is_finite() {
-            return None;
-        }
-        let mut r = lo + best_i as f64 * step;
-        if best_i > 0 && best_i + 1 < candidates {
-            let (a, b, c) = (score(r - step), best, score(r + step));
-            let den = a - 2.0 * b + c;
-            if den < 0.0 {
-                r += 0.5 * step * (a - c) / den;
-            }
+                let score = |r: f64| -> f64 {
+                    let (mut total, mut count) = (0.0, 0usize);
+                    for &o in &harmonic_list {
+                        if let Some(p) = interp(&combined, o * r / SECONDS_PER_MINUTE) {
+                            total += (1.0 + p / n_axes as f64).ln();
+                            count += 1;
+                        }
+                    }
+                    if count == 0 {
+                        f64::NEG_INFINITY
+                    } else {
+                        total / count as f64
+                    }
+                };
+                // Every COARSE_STRIDE-th candidate, then every one around the best
+                // of those (the score's peak is a Hann main lobe of 4 bins at the
+                // highest harmonic, 16 fine steps: a stride of 4 cannot step over it).
+                let (mut best_i, mut best) = (0usize, f64::NEG_INFINITY);
+                for i in (0..candidates).step_by(COARSE_STRIDE) {
+                    let s = score(lo + i as f64 * step);
+                    if s > best {
+                        best = s;
+                        best_i = i;
+                    }
+                }
+                let (a, b) = (
+                    best_i.saturating_sub(COARSE_STRIDE),
+                    (best_i + COARSE_STRIDE).min(candidates - 1),
+                );
+                for i in a..=b {
+                    let s = score(lo + i as f64 * step);
+                    if s > best {
+                        best = s;
+                        best_i = i;
+                    }
+                }
+                if !best.is_finite() {
+                    return None;
+                }
+                let mut r = lo + best_i as f64 * step;
+                if best_i > 0 && best_i + 1 < candidates {
+                    let (a, b, c) = (score(r - step), best, score(r + step));
+                    let den = a - 2.0 * b + c;
+                    if den < 0.0 {
+                        r += 0.5 * step * (a - c) / den;
+                    }
+                }
+                Some((r, rows))
+            },
+        )
+        .collect();
+    let mut sort_buf = vec![0.0; sort_len];
+    let mut raw_speed = Vec::with_capacity(frames);
+    let mut frame_time_s = Vec::with_capacity(frames);
+    for (frame, result) in per_frame.into_iter().enumerate() {
+        let (r, rows) = result?;
+        for (dst, row) in axis_power.iter_mut().zip(rows) {
+            dst[frame * bins..(frame + 1) * bins].copy_from_slice(&row);
         }
         raw_speed.push(r);
-        frame_time_s.push((start as f64 + 0.5 * frame_len as f64) / fs);
+        frame_time_s.push(((frame * hop) as f64 + 0.5 * frame_len as f64) / fs);
     }
     let half = RIDGE_MEDIAN_FRAMES / 2;
     let medians: Vec<f64> = (0..frames)

@@ -323,13 +323,20 @@ fn large_files_keep_order_and_name_error_lines_in_either_half() {
     };
     for row in [100usize, 45_000] {
         let bad = corrupt(&text, row);
-        let err = import("big.csv", &bad, &with_rate(1.0)).unwrap_err().to_string();
+        let err = import("big.csv", &bad, &with_rate(1.0))
+            .unwrap_err()
+            .to_string();
         let want = format!("line {}, column 2 (y): expected a number", line_of_row[row]);
         assert!(err.contains(&want), "row {row}: {err}");
     }
     let both = corrupt(&corrupt(&text, 45_000), 100);
-    let err = import("big.csv", &both, &with_rate(1.0)).unwrap_err().to_string();
-    assert!(err.contains(&format!("line {},", line_of_row[100])), "{err}");
+    let err = import("big.csv", &both, &with_rate(1.0))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains(&format!("line {},", line_of_row[100])),
+        "{err}"
+    );
 }
 
 #[test]
