@@ -58,7 +58,13 @@ def test_reference_and_default_differ_in_work_not_in_class():
     assert list(default["regime"]) == list(reference["regime"])
     assert set(default["regime"]) == {"period-3", "period-45"}
     healthy = default["state"] == "healthy"
-    assert np.all(default["steps"] <= reference["steps"])
+    # The default never does materially more work per point: the
+    # transient's tightening probe (docs/model.md "Speed", fourth session)
+    # may restart a point that never confirms a period at the record's
+    # tolerance, which costs it a step or so (7109 against 7108 here), and
+    # saves far more on the points that do confirm.
+    assert np.all(default["steps"] <= reference["steps"] * 1.01)
+    assert default["steps"].sum() < reference["steps"].sum()
     assert np.all(default["steps"][healthy] * 3 < reference["steps"][healthy] * 2)
     no_shortcut = gearfault.bifurcate(0.2, 0.35, 2, **KW, periodic_shortcut=False)["regimes"]
     assert np.all(no_shortcut["steps"][healthy] > default["steps"][healthy])
