@@ -344,11 +344,18 @@ impl CombinedSpectrum {
         let mut noise_power = vec![0.0; n];
         let mut z = vec![0.0; n];
         let mut floor_dof = vec![f64::INFINITY; n];
-        for axis in axes {
+        // Each axis' floor on its own thread (the running medians are most
+        // of the work), then the sums in axis order, as serially.
+        use rayon::prelude::*;
+        let floors: Vec<NoiseFloor> = axes
+            .par_iter()
+            .map(|axis| noise_floor_power(axis, exclude, half_window))
+            .collect();
+        for (axis, floor) in axes.iter().zip(floors) {
             let NoiseFloor {
                 power: mut floor,
                 dof,
-            } = noise_floor_power(axis, exclude, half_window);
+            } = floor;
             for (d, a) in floor_dof.iter_mut().zip(&dof) {
                 *d = d.min(*a);
             }
