@@ -133,3 +133,29 @@ fn spectrum_writes_freq_and_channel_columns() {
     assert_eq!(lines.next(), Some("freq_hz,x,y,z"));
     assert_eq!(lines.count(), 25_600 / 2 + 1);
 }
+
+/// The spectrum path runs its stages side by side (rayon): the report must
+/// not depend on how many threads there are, byte for byte.
+#[test]
+fn the_report_is_the_same_with_one_thread_or_several() {
+    let example = Path::new(env!("CARGO_MANIFEST_DIR")).join("data/examples/bench-faulty.csv.gz");
+    let report = |threads: &str| {
+        let out = gearfault()
+            .env("RAYON_NUM_THREADS", threads)
+            .args([
+                OsStr::new("diagnose"),
+                example.as_os_str(),
+                OsStr::new("--no-model"),
+                OsStr::new("--json"),
+                OsStr::new("-"),
+            ])
+            .output()
+            .unwrap();
+        assert_exit(&out, 1, "the shipped faulty recording is a FAULT");
+        out.stdout
+    };
+    let one = report("1");
+    assert!(one.len() > 1000, "a JSON report");
+    assert!(one == report("2"), "1 and 2 threads differ");
+    assert!(one == report("3"), "1 and 3 threads differ");
+}
