@@ -1087,33 +1087,82 @@ mod tests {
         assert!((m - 3.0).abs() < 1e-9 && (v - 3.0).abs() < 1e-6);
     }
 
-    /// Comb p-values of the shaft items (stage `None`) on pure noise made
-    /// of one source seen by every axis (weights 1, 0.7, 0.5) plus
-    /// independent noise of `indep_sd`, 50 s at 512 Hz, bench at 35 r/min.
-    fn comb_p_values_on_noise(seeds: std::ops::Range<u64>, indep_sd: f64) -> Vec<f64> {
-        use crate::sidebands::{mesh_specs, CombinedSpectrum};
+    /// Sample rate (Hz) and length (samples) of the tests' bench records.
+    const TEST_FS_HZ: f64 = 512.0;
+    const TEST_N: usize = 25_600;
+
+    /// [`comb_evidence`] on `channels` (bench at `kin`'s speed, `TEST_FS_HZ`):
+    /// their Hann amplitude spectra combined (floors over +-256 bins, with
+    /// the leakage of `strong_lines_hz` in the floor), nothing discounted.
+    fn comb_on_bench(
+        channels: &[Vec<f64>],
+        gearbox: &crate::gearbox::Gearbox,
+        kin: &crate::gearbox::Kinematics,
+        specs: &[MeshSpec],
+        strong_lines_hz: &[f64],
+    ) -> (Vec<Evidence>, Vec<StageModulation>) {
+        use crate::sidebands::CombinedSpectrum;
         use crate::spectrum::{AmplitudeOptions, SpectrumPlanner, Window};
-        use rand::SeedableRng;
-        use rand_distr::{Distribution, StandardNormal};
-        const FS_HZ: f64 = 512.0;
-        const N: usize = 25_600;
-        let gearbox = crate::gearbox::Gearbox::seed_bench();
-        let kin = gearbox.kinematics(35.0).unwrap();
-        let specs = mesh_specs(
-            &kin,
-            FS_HZ / 2.0,
-            crate::sidebands::SidebandOptions::default().max_harmonics,
-        );
         let mut planner = SpectrumPlanner::new();
         let aopts = AmplitudeOptions {
             window: Window::Hann,
             fft_len: None,
             remove_mean: true,
         };
+        let axes: Vec<Vec<f64>> = channels
+            .iter()
+            .map(|c| {
+                let mut a = Vec::new();
+                planner
+                    .amplitude_into(c, TEST_FS_HZ, &aopts, &mut a)
+                    .unwrap();
+                a
+            })
+            .collect();
+        let n = channels[0].len();
+        let spec = CombinedSpectrum::from_axes(
+            &axes,
+            TEST_FS_HZ / n as f64,
+            Window::Hann,
+            None,
+            256,
+            strong_lines_hz,
+        );
+        let refs: Vec<&[f64]> = channels.iter().map(|c| c.as_slice()).collect();
+        let input = EvidenceInput {
+            channels: &refs,
+            sample_rate_hz: TEST_FS_HZ,
+            kinematics: kin,
+            gearbox,
+            spectrum: &spec,
+            discounted_hz: &[],
+            discounted_bands_hz: &[],
+            tracking_error_band_hz: 0.0,
+            faithful_band_hz: TEST_FS_HZ / 2.0,
+        };
+        comb_evidence(&input, specs, &CombOptions::default())
+    }
+
+    /// Comb p-values of the shaft items (stage `None`) on pure noise made
+    /// of one source seen by every axis (weights 1, 0.7, 0.5) plus
+    /// independent noise of `indep_sd`, 50 s at 512 Hz, bench at 35 r/min.
+    fn comb_p_values_on_noise(seeds: std::ops::Range<u64>, indep_sd: f64) -> Vec<f64> {
+        use crate::sidebands::mesh_specs;
+        use rand::SeedableRng;
+        use rand_distr::{Distribution, StandardNormal};
+        let gearbox = crate::gearbox::Gearbox::seed_bench();
+        let kin = gearbox.kinematics(35.0).unwrap();
+        let specs = mesh_specs(
+            &kin,
+            TEST_FS_HZ / 2.0,
+            crate::sidebands::SidebandOptions::default().max_harmonics,
+        );
         let mut out = Vec::new();
         for seed in seeds {
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-            let common: Vec<f64> = (0..N).map(|_| StandardNormal.sample(&mut rng)).collect();
+            let common: Vec<f64> = (0..TEST_N)
+                .map(|_| StandardNormal.sample(&mut rng))
+                .collect();
             let channels: Vec<Vec<f64>> = [1.0, 0.7, 0.5]
                 .iter()
                 .map(|w| {
@@ -1126,29 +1175,7 @@ mod tests {
                         .collect()
                 })
                 .collect();
-            let axes: Vec<Vec<f64>> = channels
-                .iter()
-                .map(|c| {
-                    let mut a = Vec::new();
-                    planner.amplitude_into(c, FS_HZ, &aopts, &mut a).unwrap();
-                    a
-                })
-                .collect();
-            let spec =
-                CombinedSpectrum::from_axes(&axes, FS_HZ / N as f64, Window::Hann, None, 256, &[]);
-            let refs: Vec<&[f64]> = channels.iter().map(|c| c.as_slice()).collect();
-            let input = EvidenceInput {
-                channels: &refs,
-                sample_rate_hz: FS_HZ,
-                kinematics: &kin,
-                gearbox: &gearbox,
-                spectrum: &spec,
-                discounted_hz: &[],
-                discounted_bands_hz: &[],
-                tracking_error_band_hz: 0.0,
-                faithful_band_hz: FS_HZ / 2.0,
-            };
-            let (items, _) = comb_evidence(&input, &specs, &CombOptions::default());
+            let (items, _) = comb_on_bench(&channels, &gearbox, &kin, &specs, &[]);
             out.extend(
                 items
                     .iter()
@@ -1166,13 +1193,12 @@ mod tests {
     /// amplitude-modulated by a one-tooth Hann pulse of gear 2 or 3 once
     /// per turn of the intermediate shaft; white noise on every axis.
     fn direction_fits(faulty_stage: usize, seed: u64) -> (DirectionFit, DirectionFit) {
-        use crate::sidebands::{mesh_specs, CombinedSpectrum};
-        use crate::spectrum::{AmplitudeOptions, SpectrumPlanner, Window};
+        use crate::sidebands::mesh_specs;
         use rand::SeedableRng;
         use rand_distr::{Distribution, StandardNormal};
         use std::f64::consts::TAU;
-        const FS_HZ: f64 = 512.0;
-        const N: usize = 25_600;
+        const FS_HZ: f64 = TEST_FS_HZ;
+        const N: usize = TEST_N;
         let gearbox = crate::gearbox::Gearbox::seed_bench();
         let kin = gearbox.kinematics(35.0).unwrap();
         let f_int = kin.shaft_freq_hz("intermediate").unwrap();
@@ -1215,42 +1241,8 @@ mod tests {
             })
             .collect();
         let specs = mesh_specs(&kin, FS_HZ / 2.0, 8);
-        let mut planner = SpectrumPlanner::new();
-        let aopts = AmplitudeOptions {
-            window: Window::Hann,
-            fft_len: None,
-            remove_mean: true,
-        };
-        let axes: Vec<Vec<f64>> = channels
-            .iter()
-            .map(|c| {
-                let mut a = Vec::new();
-                planner.amplitude_into(c, FS_HZ, &aopts, &mut a).unwrap();
-                a
-            })
-            .collect();
         let mesh_lines: Vec<f64> = specs.iter().map(|s| s.expected_hz).collect();
-        let spec = CombinedSpectrum::from_axes(
-            &axes,
-            FS_HZ / N as f64,
-            Window::Hann,
-            None,
-            256,
-            &mesh_lines,
-        );
-        let refs: Vec<&[f64]> = channels.iter().map(|c| c.as_slice()).collect();
-        let input = EvidenceInput {
-            channels: &refs,
-            sample_rate_hz: FS_HZ,
-            kinematics: &kin,
-            gearbox: &gearbox,
-            spectrum: &spec,
-            discounted_hz: &[],
-            discounted_bands_hz: &[],
-            tracking_error_band_hz: 0.0,
-            faithful_band_hz: FS_HZ / 2.0,
-        };
-        let (_, modulation) = comb_evidence(&input, &specs, &CombOptions::default());
+        let (_, modulation) = comb_on_bench(&channels, &gearbox, &kin, &specs, &mesh_lines);
         let fit = |stage: usize| {
             modulation
                 .iter()
