@@ -411,17 +411,25 @@ impl BandLimitedUpsampler {
         let fwd = planner.plan_fft_forward(n);
         let inv = planner.plan_fft_inverse(n);
         let bins = n / 2 + 1;
+        // Phase p's rotation of bin k is w_k^p with w_k = e^{2 pi i k / (factor n)}:
+        // one sin_cos per bin, the higher phases by multiplication (each
+        // product within a few ulps of the direct value).
         let step_rad = std::f64::consts::TAU / (factor * n) as f64;
-        let rotations = (1..factor)
-            .map(|p| {
-                (0..bins)
-                    .map(|k| {
-                        let (s, c) = (step_rad * (p * k) as f64).sin_cos();
-                        Complex::new(c, s)
-                    })
-                    .collect()
+        let first: Vec<Complex<f64>> = (0..bins)
+            .map(|k| {
+                let (s, c) = (step_rad * k as f64).sin_cos();
+                Complex::new(c, s)
             })
             .collect();
+        let mut rotations: Vec<Vec<Complex<f64>>> = Vec::with_capacity(factor.saturating_sub(1));
+        for p in 1..factor {
+            let next = match rotations.last() {
+                None => first.clone(),
+                Some(prev) => prev.iter().zip(&first).map(|(a, b)| a * b).collect(),
+            };
+            debug_assert_eq!(next.len(), bins, "phase {p}");
+            rotations.push(next);
+        }
         Self {
             n,
             factor,
@@ -455,17 +463,11 @@ impl BandLimitedUpsampler {
         spec[0].im = 0.0;
         let nyquist = n.is_multiple_of(2).then(|| spec[n / 2].re);
         let mut y = vec![0.0; k * n];
-        let mut phase_spec = spec.clone();
+        let mut phase_spec = self.inv.make_input_vec();
         let mut phase_out = self.inv.make_output_vec();
-        for p in 0..k {
-            match p {
-                0 => phase_spec.copy_from_slice(&spec),
-                _ => {
-                    for ((q, c), r) in phase_spec.iter_mut().zip(&spec).zip(&self.rotations[p - 1])
-                    {
-                        *q = c * r;
-                    }
-                }
+        for p in 1..k {
+            for ((q, c), r) in phase_spec.iter_mut().zip(&spec).zip(&self.rotations[p - 1]) {
+                *q = c * r;
             }
             phase_spec[0].im = 0.0;
             if let Some(x_n) = nyquist {
@@ -484,6 +486,11 @@ impl BandLimitedUpsampler {
         let step = slope / k as f64;
         for (i, v) in y.iter_mut().enumerate() {
             *v += a + step * i as f64;
+        }
+        // Phase 0 is the record itself (the interpolant passes through
+        // every sample): no transform, and exact.
+        for (i, v) in x.iter().enumerate() {
+            y[k * i] = *v;
         }
         y
     }

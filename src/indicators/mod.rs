@@ -44,7 +44,6 @@ pub use tsa::{
 };
 
 use realfft::num_complex::Complex;
-use realfft::RealFftPlanner;
 use serde::Serialize;
 
 /// Errors of the averaging and the indicators.
@@ -229,7 +228,9 @@ pub struct ConditionIndicators {
 /// Set-up for decompositions and indicators: FFT plans (made once per
 /// averaging length and reused) and work buffers.
 pub struct IndicatorEngine {
-    planner: RealFftPlanner<f64>,
+    /// Plans from the process's cache (`dsp::plans`): engines made per
+    /// thread share the twiddle tables instead of each computing its own.
+    planner: crate::dsp::plans::RealPlans,
     spectrum: Vec<Complex<f64>>,
     work: Vec<Complex<f64>>,
     input: Vec<f64>,
@@ -265,7 +266,7 @@ impl IndicatorEngine {
     /// An engine with no plans yet.
     pub fn new() -> Self {
         Self {
-            planner: RealFftPlanner::new(),
+            planner: crate::dsp::plans::RealPlans,
             spectrum: Vec::new(),
             work: Vec::new(),
             input: Vec::new(),

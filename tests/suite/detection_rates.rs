@@ -1349,3 +1349,77 @@ fn explain_rates_row() {
         }
     }
 }
+
+/// Naming probe: per recording of one fault row, the inputs of the gear
+/// naming on the suspected shaft (direction fits, per-stage items' excess).
+/// `GF_NORES=1` turns the housing resonances off (impacts then do not ring:
+/// the fault's modulation alone).
+/// `GF_ROW='AM+impact gear 2 20 dB' GF_RATES_N=20 cargo test --release --test suite -- --ignored detection_rates::naming_probe --nocapture`
+#[test]
+#[ignore = "diagnostic: the naming inputs of one fault row"]
+fn naming_probe() {
+    let which = std::env::var("GF_ROW").unwrap_or_else(|_| "AM+impact gear 2 20 dB".into());
+    let n: u64 = std::env::var("GF_RATES_N")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(20);
+    let gb = gearbox();
+    let (i, row) = all_rows()
+        .into_iter()
+        .enumerate()
+        .find(|(_, r)| r.name == which)
+        .expect("row");
+    let base = RATES_SEED + i as u64 * ROW_SEED_STRIDE;
+    let lines: Vec<String> = (base..base + n)
+        .into_par_iter()
+        .map(|seed| {
+            let mut options = row_options(&row, seed);
+            if std::env::var("GF_NORES").is_ok() {
+                options.resonances = false;
+            }
+            let g = generate(&gb, &options, seed);
+            let d = diagnose(
+                &g.recording,
+                &gb,
+                &DiagnoseOptions {
+                    input_speed_rpm: row.speed_given.then_some(g.truth.mean_speed_rpm),
+                    ..DiagnoseOptions::default()
+                },
+            )
+            .unwrap();
+            let truth = g.truth.fault.map(|f| f.gear);
+            let mut s = format!(
+                "seed {seed} res {:.0} Hz truth {:?} named {:?} ({})\n",
+                g.truth.resonances.first().map_or(0.0, |r| r.freq_hz),
+                truth,
+                d.suspected_gears,
+                d.fusion.gear_basis.clone().unwrap_or_default()
+            );
+            for m in d
+                .stage_modulation
+                .iter()
+                .filter(|m| Some(&m.shaft) == d.suspected_shaft.as_ref())
+            {
+                let q = m
+                    .direction
+                    .map(|f| (f.chi2 - f.dof as f64) / (2.0 * f.dof as f64).sqrt());
+                s += &format!(
+                    "   stage mod gear {} x={:.1} ratio={:.3} dir q={:?}\n",
+                    m.gear, m.excess_sd, m.modulation_power_ratio, q
+                );
+            }
+            for e in d.evidence.iter().chain(&d.diagnostic_evidence) {
+                if Some(&e.shaft) == d.suspected_shaft.as_ref() && e.stage_index.is_some() {
+                    s += &format!(
+                        "   {:?} gear {:?}: x={:.1} p={:.1e}\n",
+                        e.kind, e.gear, e.excess_sd, e.p_value
+                    );
+                }
+            }
+            s
+        })
+        .collect();
+    for l in lines {
+        print!("{l}");
+    }
+}
