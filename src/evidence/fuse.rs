@@ -26,11 +26,15 @@
 //!   carrier directions is better than the other's by [`STAGE_DECISIVE_SD`]
 //!   (each fit's chi-square in sd of its null; `comb` module docs, "Which
 //!   mesh: the axes' direction"). Otherwise it names the gear whose mesh
-//!   carries the evidence:
-//!   per gear the largest excess (in null sd) of its stage-specific items
-//!   (the carrier-weighted comb of its stage, the demodulation of its mesh
-//!   bands). When the two gears differ by less than [`STAGE_DECISIVE_SD`],
-//!   both are named, the likelier first.
+//!   carries the evidence: per gear the excess (in null sd) of the
+//!   demodulation of its mesh bands, or, when a gear has no demodulation
+//!   item, the largest excess of its stage-specific items (the
+//!   carrier-weighted comb of its stage as well). The combs are left out
+//!   when the demodulation is there because they sum an excess common to
+//!   both stages' lines (an impact ringing the housing) over their lines,
+//!   so the stage with more lines wins whichever gear is broken
+//!   (docs/decision-rule.md section 4). When the two gears differ by less
+//!   than [`STAGE_DECISIVE_SD`], both are named, the likelier first.
 
 use super::comb::StageModulation;
 use super::{Evidence, EvidenceKind};
@@ -248,13 +252,26 @@ fn name_gears(
     if let Some(named) = named_by_direction(modulation, shaft) {
         return named;
     }
-    // Stage-specific items (the carrier-weighted combs, the demodulation
-    // of each mesh): per gear, the largest excess over its null.
+    // Stage-specific items: per gear, the largest excess over its null.
+    // The demodulation of each mesh when every meshing gear has one: its
+    // matched combination projects the sidebands on the stage's own
+    // carriers, so an excess common to both stages' lines (an impact
+    // ringing the housing) does not favour either; the carrier-weighted
+    // combs sum it over their lines, and the stage with more lines (the
+    // bench's stage 2 on the intermediate shaft: harmonics every 45
+    // orders against 60) wins whichever gear is broken. Otherwise every
+    // stage-specific item (the combs as well).
+    let demodulated = meshing.iter().all(|&(g, _)| {
+        evidence
+            .iter()
+            .any(|e| e.shaft == shaft && e.gear == Some(g) && e.kind == EvidenceKind::Demodulation)
+    });
     let mut per_gear: Vec<(u32, f64, EvidenceKind)> = Vec::new();
-    for e in evidence
-        .iter()
-        .filter(|e| e.shaft == shaft && e.stage_index.is_some())
-    {
+    for e in evidence.iter().filter(|e| {
+        e.shaft == shaft
+            && e.stage_index.is_some()
+            && (!demodulated || e.kind == EvidenceKind::Demodulation)
+    }) {
         let Some(g) = e.gear else { continue };
         match per_gear.iter_mut().find(|x| x.0 == g) {
             Some(x) if x.1 >= e.excess_sd => {}

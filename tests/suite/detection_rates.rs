@@ -1423,3 +1423,123 @@ fn naming_probe() {
         print!("{l}");
     }
 }
+
+/// Experiment: gear-naming accuracy on the two-stage shaft under
+/// alternative rules, from one diagnosis per recording.
+#[test]
+#[ignore = "experiment: naming rules"]
+fn naming_rules() {
+    let n: u64 = std::env::var("GF_RATES_N")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(20);
+    let gb = gearbox();
+    let rows = all_rows();
+    let wanted = [
+        "AM+impact gear 2 6 dB",
+        "AM+impact gear 3 6 dB",
+        "AM+impact gear 2 20 dB",
+        "AM+impact gear 3 20 dB",
+        "impact gear 2 6 dB",
+        "impact gear 3 6 dB",
+        "phase gear 2 6 dB",
+        "phase gear 3 6 dB",
+    ];
+    for name in wanted {
+        let (i, row) = rows
+            .iter()
+            .enumerate()
+            .find(|(_, r)| r.name == name)
+            .expect("row");
+        let base = RATES_SEED + i as u64 * ROW_SEED_STRIDE;
+        let outcomes: Vec<[i32; 6]> = (base..base + n)
+            .into_par_iter()
+            .map(|seed| {
+                let g = generate(&gb, &row_options(row, seed), seed);
+                let d = diagnose(
+                    &g.recording,
+                    &gb,
+                    &DiagnoseOptions {
+                        input_speed_rpm: Some(g.truth.mean_speed_rpm),
+                        ..DiagnoseOptions::default()
+                    },
+                )
+                .unwrap();
+                let truth = g.truth.fault.unwrap().gear;
+                if d.suspected_shaft.as_deref() != Some("intermediate") {
+                    return [0; 6];
+                }
+                let score = |f: &dyn Fn(u32) -> f64| -> i32 {
+                    let (a, b) = (f(2), f(3));
+                    let pick = if a > b { 2 } else { 3 };
+                    if pick == truth {
+                        1
+                    } else {
+                        -1
+                    }
+                };
+                let item = |kind: gearfault::evidence::EvidenceKind, gear: u32| {
+                    d.evidence.iter().find(|e| {
+                        e.kind == kind && e.gear == Some(gear) && e.shaft == "intermediate"
+                    })
+                };
+                let used = |e: &gearfault::evidence::Evidence| -> f64 {
+                    let s = &e.statistic_name;
+                    s.rsplit('(')
+                        .next()
+                        .and_then(|t| t.split_whitespace().next())
+                        .and_then(|t| t.parse::<f64>().ok())
+                        .unwrap_or(1.0)
+                };
+                use gearfault::evidence::EvidenceKind as K;
+                let r0 = if d.suspected_gears.first() == Some(&truth) {
+                    1
+                } else {
+                    -1
+                };
+                let r1 = score(&|gear| {
+                    item(K::SidebandComb, gear).map_or(0.0, |e| e.excess_sd / used(e).sqrt())
+                });
+                let r2 = score(&|gear| item(K::Demodulation, gear).map_or(0.0, |e| e.excess_sd));
+                let sm = |gear: u32| {
+                    d.stage_modulation
+                        .iter()
+                        .find(|m| m.shaft == "intermediate" && m.gear == gear)
+                };
+                let r3 =
+                    score(&|gear| sm(gear).map_or(0.0, |m| m.excess_sd / (m.lines as f64).sqrt()));
+                let r4 = score(&|gear| sm(gear).map_or(0.0, |m| m.modulation_power_ratio));
+                let q = |gear: u32| {
+                    sm(gear)
+                        .and_then(|m| m.direction)
+                        .filter(|f| f.dof > 0)
+                        .map(|f| (f.chi2 - f.dof as f64) / (2.0 * f.dof as f64).sqrt())
+                };
+                let direction = match (q(2), q(3)) {
+                    (Some(a), Some(b)) if a < 3.0 && b - a >= 3.0 => Some(2),
+                    (Some(a), Some(b)) if b < 3.0 && a - b >= 3.0 => Some(3),
+                    _ => None,
+                };
+                let r5 = match direction {
+                    Some(g) => {
+                        if g == truth {
+                            1
+                        } else {
+                            -1
+                        }
+                    }
+                    None => r2,
+                };
+                [r0, r1, r2, r3, r4, r5]
+            })
+            .collect();
+        let acc: Vec<String> = (0..6)
+            .map(|k| {
+                let right = outcomes.iter().filter(|o| o[k] == 1).count();
+                let decided = outcomes.iter().filter(|o| o[k] != 0).count();
+                format!("{right}/{decided}")
+            })
+            .collect();
+        println!("{name}: current {} | comb/line {} | demod {} | nearmod/line {} | ratio {} | direction then demod {}", acc[0], acc[1], acc[2], acc[3], acc[4], acc[5]);
+    }
+}
