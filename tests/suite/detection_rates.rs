@@ -1094,8 +1094,16 @@ fn explain_false_alarms() {
                         e.p_value,
                         it.corrected_p_value
                     );
+                    for b in &e.backing {
+                        println!("      {b:?}");
+                    }
                 }
             }
+            println!(
+                "   speed {:.3} r/min, input shaft {:.4} Hz",
+                g.truth.mean_speed_rpm,
+                g.truth.mean_speed_rpm / 60.0
+            );
         }
     }
 }
