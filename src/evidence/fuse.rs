@@ -355,6 +355,44 @@ mod tests {
         assert_eq!(named_by_direction(&m, "intermediate").unwrap().0, vec![3]);
     }
 
+    /// An item on the intermediate shaft with `excess_sd` and a p-value
+    /// small enough to be significant.
+    fn item(kind: EvidenceKind, gear: u32, stage_index: usize, excess_sd: f64) -> Evidence {
+        let mut e = Evidence::new(
+            kind,
+            "intermediate",
+            Some(stage_index),
+            Some(gear),
+            "test statistic",
+            excess_sd,
+            super::super::Null::Normal { mean: 0.0, sd: 1.0 },
+            excess_sd,
+            Vec::new(),
+        );
+        e.p_value = 1e-12;
+        e
+    }
+
+    #[test]
+    fn the_demodulation_names_the_gear_when_both_gears_have_one() {
+        let kin = crate::gearbox::Gearbox::seed_bench()
+            .kinematics(35.0)
+            .expect("bench kinematics");
+        // The stage-2 comb is far ahead (an impact's excess summed over
+        // more lines), the demodulation says gear 2.
+        let evidence = vec![
+            item(EvidenceKind::SidebandComb, 2, 0, 20.0),
+            item(EvidenceKind::SidebandComb, 3, 1, 35.0),
+            item(EvidenceKind::Demodulation, 2, 0, 15.0),
+            item(EvidenceKind::Demodulation, 3, 1, 9.0),
+        ];
+        let f = fuse(&evidence, &[], &kin, RECORDING_FALSE_ALARM_RATE);
+        assert_eq!(f.suspected_gears, vec![2], "{:?}", f.gear_basis);
+        // Without gear 3's demodulation the combs count again.
+        let f = fuse(&evidence[..3], &[], &kin, RECORDING_FALSE_ALARM_RATE);
+        assert_eq!(f.suspected_gears, vec![3], "{:?}", f.gear_basis);
+    }
+
     #[test]
     fn direction_is_silent_when_neither_fit_holds_or_they_are_close() {
         // Both far off their nulls (the shipped model-made recording:
