@@ -858,7 +858,7 @@ pub fn diagnose_with_beside<T: Send>(
         SpeedSource::Estimated => 0.0,
     };
     let lines0 = measure_mesh_lines(&coarse, &specs0, opts, search_rel);
-    let (refined, fit_rms) = refine_speed(speed_rpm, &lines0, search_rel, df);
+    let (refined, fit_rms) = refine_speed(speed_rpm, &lines0);
     let refined_from_mesh_lines = refined.is_some();
     if let Some(r) = refined {
         speed_rpm = r;
@@ -1063,39 +1063,13 @@ fn time_domain_evidence(input: &EvidenceInput) -> (Vec<Evidence>, Vec<Evidence>,
     (fused, tsa, discounted)
 }
 
-/// Bins beyond a mesh harmonic's search window within which a mains
-/// harmonic keeps that harmonic out of the speed refinement: the
-/// window's peak may be the mains line, and a Hann line's main lobe is
-/// two bins each side.
-pub const MAINS_GUARD_BINS: f64 = 2.0;
-
-/// True when a mains harmonic (50 or 60 Hz times a whole number, within
-/// the grid's tolerance) may lie within `tolerance_hz` of `freq_hz`.
-fn near_mains(freq_hz: f64, tolerance_hz: f64) -> bool {
-    use crate::evidence::discount::{MAINS_HZ, MAINS_TOLERANCE_REL};
-    MAINS_HZ.iter().any(|&base| {
-        let k = (freq_hz / base).round().max(1.0);
-        (freq_hz - k * base).abs() <= tolerance_hz + MAINS_TOLERANCE_REL * k * base
-    })
-}
-
 /// Least-squares input speed from detected mesh lines (harmonics up to
 /// [`SPEED_HARMONICS`], not coincident: a chance detection among dozens of
-/// high harmonics would otherwise dominate the fit; none whose search
-/// window may hold a mains line, whose peak the window would take for the
-/// mesh's: at 30.18 r/min the bench's stage-1 harmonic 4 is 50.3 Hz, and
-/// taking 50 Hz for it moved the speed by -0.15 %, which put the stage-2
-/// harmonic 9 onto input order 169 of the TSA grid, unmasked, and gave a
-/// demodulation false alarm): the model is
+/// high harmonics would otherwise dominate the fit): the model is
 /// `f_measured = r * (f_expected / r0)`, so `r = r0 sum(f_e f_m) / sum(f_e^2)`.
 /// Returns the refined speed and the relative rms residual, or `None` when no
 /// line was detected.
-fn refine_speed(
-    r0: f64,
-    lines: &[MeshLine],
-    search_rel: f64,
-    df_hz: f64,
-) -> (Option<f64>, Option<f64>) {
+fn refine_speed(r0: f64, lines: &[MeshLine]) -> (Option<f64>, Option<f64>) {
     let detected: Vec<&MeshLine> = lines
         .iter()
         .filter(|l| {
@@ -1103,10 +1077,6 @@ fn refine_speed(
                 && !l.coincident
                 && l.harmonic <= SPEED_HARMONICS
                 && l.measured_hz.is_finite()
-                && !near_mains(
-                    l.expected_hz,
-                    search_rel * l.expected_hz + MAINS_GUARD_BINS * df_hz,
-                )
         })
         .collect();
     if detected.is_empty() {
