@@ -652,19 +652,50 @@ fn row_options(row: &Row, seed: u64) -> GenOptions {
     options
 }
 
+/// Recordings per row: `GF_RATES_N`, or `default`.
+fn rates_n(default: u64) -> u64 {
+    std::env::var("GF_RATES_N")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(default)
+}
+
+/// The row of the table named `name` and the seed of its first recording.
+fn named_row(name: &str) -> (Row, u64) {
+    let (i, row) = all_rows()
+        .into_iter()
+        .enumerate()
+        .find(|(_, r)| r.name == name)
+        .unwrap_or_else(|| panic!("no row named {name}"));
+    (row, RATES_SEED + i as u64 * ROW_SEED_STRIDE)
+}
+
+/// The diagnosis of a recording of `row`: the speed given as the
+/// recording's mean when the row gives it.
+fn diagnose_row(
+    gb: &Gearbox,
+    row: &Row,
+    g: &Generated,
+) -> Result<gearfault::diagnose::Diagnosis, gearfault::diagnose::DiagnoseError> {
+    diagnose(
+        &g.recording,
+        gb,
+        &DiagnoseOptions {
+            input_speed_rpm: row.speed_given.then_some(g.truth.mean_speed_rpm),
+            ..DiagnoseOptions::default()
+        },
+    )
+}
+
 fn run_one(gb: &Gearbox, row: &Row, seed: u64) -> Outcome {
     let g = generate(gb, &row_options(row, seed), seed);
-    let dopts = DiagnoseOptions {
-        input_speed_rpm: row.speed_given.then_some(g.truth.mean_speed_rpm),
-        ..DiagnoseOptions::default()
-    };
     let env = baseline(gb, &g);
     let mut o = Outcome {
         env_fault: env.is_some(),
         env_shaft_named: env.is_some() && env == g.truth.fault_shaft,
         ..Outcome::default()
     };
-    match diagnose(&g.recording, gb, &dopts) {
+    match diagnose_row(gb, row, &g) {
         Err(_) => o.error = true,
         Ok(d) => {
             o.called_fault = d.verdict == Verdict::Fault;
@@ -961,10 +992,7 @@ fn rates_table() {
         .ok()
         .and_then(|v| v.parse().ok())
         .unwrap_or(1.0);
-    let n: u64 = std::env::var("GF_RATES_N")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(200);
+    let n = rates_n(200);
     assert!(
         n < ROW_SEED_STRIDE,
         "GF_RATES_N must stay below {ROW_SEED_STRIDE}"
@@ -1305,31 +1333,13 @@ fn wobble_false_alarms_with_the_true_angle() {
 #[ignore = "diagnostic: explains one row of the rates table"]
 fn explain_rates_row() {
     let which = std::env::var("GF_ROW").unwrap_or_else(|_| "healthy wobble".into());
-    let n: u64 = std::env::var("GF_RATES_N")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(200);
+    let n = rates_n(200);
     let gb = gearbox();
-    let Some((i, row)) = all_rows()
-        .into_iter()
-        .enumerate()
-        .find(|(_, r)| r.name == which)
-    else {
-        panic!("no row named {which}");
-    };
-    let base = RATES_SEED + i as u64 * ROW_SEED_STRIDE;
+    let (row, base) = named_row(&which);
     for seed in base..base + n {
         let options = row_options(&row, seed);
         let g = generate(&gb, &options, seed);
-        let d = diagnose(
-            &g.recording,
-            &gb,
-            &DiagnoseOptions {
-                input_speed_rpm: row.speed_given.then_some(g.truth.mean_speed_rpm),
-                ..DiagnoseOptions::default()
-            },
-        )
-        .unwrap();
+        let d = diagnose_row(&gb, &row, &g).unwrap();
         let wrong = (d.verdict == Verdict::Fault) != g.truth.fault.is_some();
         if !wrong {
             continue;
@@ -1367,17 +1377,9 @@ fn explain_rates_row() {
 #[ignore = "diagnostic: the naming inputs of one fault row"]
 fn naming_probe() {
     let which = std::env::var("GF_ROW").unwrap_or_else(|_| "AM+impact gear 2 20 dB".into());
-    let n: u64 = std::env::var("GF_RATES_N")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(20);
+    let n = rates_n(20);
     let gb = gearbox();
-    let (i, row) = all_rows()
-        .into_iter()
-        .enumerate()
-        .find(|(_, r)| r.name == which)
-        .expect("row");
-    let base = RATES_SEED + i as u64 * ROW_SEED_STRIDE;
+    let (row, base) = named_row(&which);
     let lines: Vec<String> = (base..base + n)
         .into_par_iter()
         .map(|seed| {
@@ -1386,15 +1388,7 @@ fn naming_probe() {
                 options.resonances = false;
             }
             let g = generate(&gb, &options, seed);
-            let d = diagnose(
-                &g.recording,
-                &gb,
-                &DiagnoseOptions {
-                    input_speed_rpm: row.speed_given.then_some(g.truth.mean_speed_rpm),
-                    ..DiagnoseOptions::default()
-                },
-            )
-            .unwrap();
+            let d = diagnose_row(&gb, &row, &g).unwrap();
             let truth = g.truth.fault.map(|f| f.gear);
             let mut s = format!(
                 "seed {seed} res {:.0} Hz truth {:?} named {:?} ({})\n",
@@ -1433,16 +1427,13 @@ fn naming_probe() {
 }
 
 /// Experiment: gear-naming accuracy on the two-stage shaft under
-/// alternative rules, from one diagnosis per recording.
+/// alternative rules, from one diagnosis per recording ("current" is the
+/// verdict's own rule, `evidence::fuse`).
 #[test]
 #[ignore = "experiment: naming rules"]
 fn naming_rules() {
-    let n: u64 = std::env::var("GF_RATES_N")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(20);
+    let n = rates_n(20);
     let gb = gearbox();
-    let rows = all_rows();
     let wanted = [
         "AM+impact gear 2 6 dB",
         "AM+impact gear 3 6 dB",
@@ -1454,28 +1445,15 @@ fn naming_rules() {
         "phase gear 3 6 dB",
     ];
     for name in wanted {
-        let (i, row) = rows
-            .iter()
-            .enumerate()
-            .find(|(_, r)| r.name == name)
-            .expect("row");
-        let base = RATES_SEED + i as u64 * ROW_SEED_STRIDE;
-        let outcomes: Vec<[i32; 6]> = (base..base + n)
+        let (row, base) = named_row(name);
+        let outcomes: Vec<[i32; 5]> = (base..base + n)
             .into_par_iter()
             .map(|seed| {
-                let g = generate(&gb, &row_options(row, seed), seed);
-                let d = diagnose(
-                    &g.recording,
-                    &gb,
-                    &DiagnoseOptions {
-                        input_speed_rpm: Some(g.truth.mean_speed_rpm),
-                        ..DiagnoseOptions::default()
-                    },
-                )
-                .unwrap();
+                let g = generate(&gb, &row_options(&row, seed), seed);
+                let d = diagnose_row(&gb, &row, &g).unwrap();
                 let truth = g.truth.fault.unwrap().gear;
                 if d.suspected_shaft.as_deref() != Some("intermediate") {
-                    return [0; 6];
+                    return [0; 5];
                 }
                 let score = |f: &dyn Fn(u32) -> f64| -> i32 {
                     let (a, b) = (f(2), f(3));
@@ -1517,37 +1495,19 @@ fn naming_rules() {
                 let r3 =
                     score(&|gear| sm(gear).map_or(0.0, |m| m.excess_sd / (m.lines as f64).sqrt()));
                 let r4 = score(&|gear| sm(gear).map_or(0.0, |m| m.modulation_power_ratio));
-                let q = |gear: u32| {
-                    sm(gear)
-                        .and_then(|m| m.direction)
-                        .filter(|f| f.dof > 0)
-                        .map(|f| (f.chi2 - f.dof as f64) / (2.0 * f.dof as f64).sqrt())
-                };
-                let direction = match (q(2), q(3)) {
-                    (Some(a), Some(b)) if a < 3.0 && b - a >= 3.0 => Some(2),
-                    (Some(a), Some(b)) if b < 3.0 && a - b >= 3.0 => Some(3),
-                    _ => None,
-                };
-                let r5 = match direction {
-                    Some(g) => {
-                        if g == truth {
-                            1
-                        } else {
-                            -1
-                        }
-                    }
-                    None => r2,
-                };
-                [r0, r1, r2, r3, r4, r5]
+                [r0, r1, r2, r3, r4]
             })
             .collect();
-        let acc: Vec<String> = (0..6)
+        let acc: Vec<String> = (0..5)
             .map(|k| {
                 let right = outcomes.iter().filter(|o| o[k] == 1).count();
                 let decided = outcomes.iter().filter(|o| o[k] != 0).count();
                 format!("{right}/{decided}")
             })
             .collect();
-        println!("{name}: current {} | comb/line {} | demod {} | nearmod/line {} | ratio {} | direction then demod {}", acc[0], acc[1], acc[2], acc[3], acc[4], acc[5]);
+        println!(
+            "{name}: current {} | comb/line {} | demod {} | nearmod/line {} | ratio {}",
+            acc[0], acc[1], acc[2], acc[3], acc[4]
+        );
     }
 }
