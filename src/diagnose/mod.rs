@@ -858,7 +858,7 @@ pub fn diagnose_with_beside<T: Send>(
         SpeedSource::Estimated => 0.0,
     };
     let lines0 = measure_mesh_lines(&coarse, &specs0, opts, search_rel);
-    let (refined, fit_rms) = refine_speed(speed_rpm, &lines0);
+    let (refined, fit_rms) = refine_speed(speed_rpm, &lines0, df);
     let refined_from_mesh_lines = refined.is_some();
     if let Some(r) = refined {
         speed_rpm = r;
@@ -1063,13 +1063,53 @@ fn time_domain_evidence(input: &EvidenceInput) -> (Vec<Evidence>, Vec<Evidence>,
     (fused, tsa, discounted)
 }
 
-/// Least-squares input speed from detected mesh lines (harmonics up to
+/// Agreement width of the speed fit, in frequency bins: a mesh line agrees
+/// with a speed when its measured frequency lies within this many bins of
+/// the frequency the speed predicts. The interpolated Hann peak of a line
+/// that stands out of the floor is within about a tenth of a bin of its
+/// true frequency (Jain, Collins and Davis 1979 give ~0.1 bin at 10 dB), so
+/// one bin keeps weak lines and the residual smear of a tracked speed while
+/// rejecting a line of something else in the search window (a mains line
+/// 0.3 Hz from a mesh harmonic is 15 bins away at 50 s).
+const SPEED_AGREEMENT_BINS: f64 = 1.0;
+
+/// Fewest agreeing lines for the consensus speed fit. In +-3 % windows
+/// around a given speed a window is 20-110 bins wide at the bench's first
+/// five harmonics, so two unrelated lines agree within
+/// [`SPEED_AGREEMENT_BINS`] with probability ~1/50 (a coin toss somewhere
+/// among the 45 pairs of ten lines), three with ~1/2500 per triple (~5 %
+/// among 120 triples).
+const SPEED_CONSENSUS_MIN_LINES: usize = 3;
+
+/// Least-squares input speed from the detected mesh lines (harmonics up to
 /// [`SPEED_HARMONICS`], not coincident: a chance detection among dozens of
-/// high harmonics would otherwise dominate the fit): the model is
-/// `f_measured = r * (f_expected / r0)`, so `r = r0 sum(f_e f_m) / sum(f_e^2)`.
-/// Returns the refined speed and the relative rms residual, or `None` when no
-/// line was detected.
-fn refine_speed(r0: f64, lines: &[MeshLine]) -> (Option<f64>, Option<f64>) {
+/// high harmonics would otherwise dominate the fit) that agree with one
+/// another. The model is `f_measured = r * (f_expected / r0)`, so
+/// `r = r0 sum(f_e f_m) / sum(f_e^2)` over the agreeing lines.
+///
+/// Each search window (+-`mesh_search_rel` around a given speed) holds its
+/// strongest line, which need not be the mesh harmonic: a mains line, a
+/// bearing tone, a fault's sideband. Such a line pulls a plain least-squares
+/// fit by its own offset (a 50 Hz line taken for the stage-1 harmonic 4 at
+/// 50.3 Hz moved the speed by -0.15 %, enough to move the stage-2 harmonic 9
+/// a whole order on the TSA grid). So the fit is a consensus: every line in
+/// turn proposes the speed it implies; the lines within
+/// [`SPEED_AGREEMENT_BINS`] of that proposal (widened by the proposer's own
+/// uncertainty carried to their frequency) are fitted, and the fitted speed
+/// counts the lines within [`SPEED_AGREEMENT_BINS`] of its own predictions;
+/// the largest such set (ties: the smaller residual) gives the speed. Lines
+/// of other origins agree with the mesh harmonics only by chance (their
+/// frequencies do not scale with the speed). The set must hold at least
+/// [`SPEED_CONSENSUS_MIN_LINES`] lines and at least half of the detected
+/// ones; otherwise (a wrong given speed whose windows hold only other
+/// lines, a speed that varied and was not tracked and smears every line,
+/// a recording with few true mesh lines) the fit is the plain least
+/// squares over them all, as no line is more credible than another, and
+/// its residual says how well the speed explains them.
+///
+/// Returns the refined speed and the relative rms residual of the lines
+/// used, or `None` when no line was detected.
+fn refine_speed(r0: f64, lines: &[MeshLine], df_hz: f64) -> (Option<f64>, Option<f64>) {
     let detected: Vec<&MeshLine> = lines
         .iter()
         .filter(|l| {
@@ -1077,22 +1117,66 @@ fn refine_speed(r0: f64, lines: &[MeshLine]) -> (Option<f64>, Option<f64>) {
                 && !l.coincident
                 && l.harmonic <= SPEED_HARMONICS
                 && l.measured_hz.is_finite()
+                && l.expected_hz > 0.0
         })
         .collect();
     if detected.is_empty() {
         return (None, None);
     }
-    let num: f64 = detected.iter().map(|l| l.expected_hz * l.measured_hz).sum();
-    let den: f64 = detected.iter().map(|l| l.expected_hz * l.expected_hz).sum();
-    let r = r0 * num / den;
-    let scale = r / r0;
-    let rel_rms = (detected
-        .iter()
-        .map(|l| ((l.measured_hz - scale * l.expected_hz) / (scale * l.expected_hz)).powi(2))
-        .sum::<f64>()
-        / detected.len() as f64)
-        .sqrt();
-    (Some(r), Some(rel_rms))
+    let tol_hz = SPEED_AGREEMENT_BINS * df_hz;
+    // Least-squares scale (r / r0) of a set of lines, and its relative rms.
+    let fit = |set: &[&MeshLine]| -> (f64, f64) {
+        let num: f64 = set.iter().map(|l| l.expected_hz * l.measured_hz).sum();
+        let den: f64 = set.iter().map(|l| l.expected_hz * l.expected_hz).sum();
+        let scale = num / den;
+        let rel_rms = (set
+            .iter()
+            .map(|l| ((l.measured_hz - scale * l.expected_hz) / (scale * l.expected_hz)).powi(2))
+            .sum::<f64>()
+            / set.len() as f64)
+            .sqrt();
+        (scale, rel_rms)
+    };
+    let mut best: Option<(Vec<&MeshLine>, f64, f64)> = None;
+    for proposer in &detected {
+        let proposed = proposer.measured_hz / proposer.expected_hz;
+        let near: Vec<&MeshLine> = detected
+            .iter()
+            .copied()
+            .filter(|l| {
+                let widened = tol_hz * (1.0 + l.expected_hz / proposer.expected_hz);
+                (l.measured_hz - proposed * l.expected_hz).abs() <= widened
+            })
+            .collect();
+        let (scale, _) = fit(&near);
+        let agreeing: Vec<&MeshLine> = detected
+            .iter()
+            .copied()
+            .filter(|l| (l.measured_hz - scale * l.expected_hz).abs() <= tol_hz)
+            .collect();
+        if agreeing.is_empty() {
+            continue;
+        }
+        let (scale, rel_rms) = fit(&agreeing);
+        let better = match &best {
+            None => true,
+            Some((set, _, rms)) => {
+                agreeing.len() > set.len() || (agreeing.len() == set.len() && rel_rms < *rms)
+            }
+        };
+        if better {
+            best = Some((agreeing, scale, rel_rms));
+        }
+    }
+    let (scale, rel_rms) = match best {
+        Some((set, scale, rel_rms))
+            if set.len() >= SPEED_CONSENSUS_MIN_LINES && 2 * set.len() >= detected.len() =>
+        {
+            (scale, rel_rms)
+        }
+        _ => fit(&detected),
+    };
+    (Some(r0 * scale), Some(rel_rms))
 }
 
 /// Estimates the input speed: over a grid of candidate speeds, scores how
@@ -1317,4 +1401,86 @@ mod tests {
         let expected = 0.5 * statrs::function::erf::erfc(z / std::f64::consts::SQRT_2);
         assert!((p - expected).abs() < 1e-6, "{p} vs {expected}");
     }
+    /// A detected mesh line of `stage`, harmonic `h`, expected at `h f` Hz
+    /// and measured at `measured_hz`.
+    fn line(stage: usize, h: usize, f: f64, measured_hz: f64) -> MeshLine {
+        MeshLine {
+            stage_index: stage,
+            harmonic: h,
+            expected_hz: h as f64 * f,
+            measured_hz,
+            amplitude: 1.0,
+            snr_db: 20.0,
+            p_value: 1e-9,
+            detected: true,
+            coincident: false,
+        }
+    }
+
+    #[test]
+    fn a_line_of_something_else_in_a_window_does_not_move_the_speed() {
+        // Mesh lines of a machine at 30.18 r/min looked for at a given
+        // 30 r/min: every harmonic measured at 30.18 / 30 of its expected
+        // frequency, except that the window of the stage-1 harmonic 4
+        // holds a stronger 50 Hz mains line (50.3 Hz expected).
+        let (r0, r_true, df) = (30.0, 30.18, 0.02);
+        let f1 = 25.0 * r0 / 60.0;
+        let f2 = f1 * 45.0 / 60.0;
+        let mut lines = Vec::new();
+        for h in 1..=SPEED_HARMONICS {
+            let true1 = h as f64 * f1 * r_true / r0;
+            lines.push(line(0, h, f1, if h == 4 { 50.0 } else { true1 }));
+            lines.push(line(1, h, f2, h as f64 * f2 * r_true / r0));
+        }
+        let (r, rms) = refine_speed(r0, &lines, df);
+        let r = r.unwrap();
+        assert!((r - r_true).abs() < 1e-9, "speed {r} r/min, true {r_true}");
+        assert!(rms.unwrap() < 1e-12);
+        // The plain least-squares fit over every line is pulled away by
+        // the mains line (the error this consensus removes).
+        let num: f64 = lines.iter().map(|l| l.expected_hz * l.measured_hz).sum();
+        let den: f64 = lines.iter().map(|l| l.expected_hz * l.expected_hz).sum();
+        assert!((r0 * num / den - r_true).abs() > 0.02);
+    }
+
+    #[test]
+    fn lines_that_agree_with_none_fall_back_to_the_plain_fit() {
+        // Two lines, each 5 bins off its own way: no consensus; the fit is
+        // the least squares over both. (Two lines could not make one
+        // anyway: fewer than SPEED_CONSENSUS_MIN_LINES.)
+        let (r0, df) = (35.0, 0.02);
+        let f1 = 25.0 * r0 / 60.0;
+        let lines = [
+            line(0, 1, f1, f1 + 5.0 * df),
+            line(0, 2, f1, 2.0 * f1 - 5.0 * df),
+        ];
+        let (r, _) = refine_speed(r0, &lines, df);
+        let num = f1 * (f1 + 5.0 * df) + 2.0 * f1 * (2.0 * f1 - 5.0 * df);
+        let den = f1 * f1 + 4.0 * f1 * f1;
+        assert!((r.unwrap() - r0 * num / den).abs() < 1e-12);
+        assert_eq!(refine_speed(r0, &[], df), (None, None));
+    }
+    #[test]
+    fn a_pair_that_agrees_by_chance_is_no_consensus() {
+        // A wrong given speed: the ten windows hold lines of other origins
+        // at scattered offsets, two of which happen to imply the same speed.
+        // The fit stays the plain one, whose residual shows the misfit.
+        let (r0, df) = (66.0, 0.02);
+        let f1 = 25.0 * r0 / 60.0;
+        let f2 = f1 * 45.0 / 60.0;
+        let offsets_rel = [-0.021, 0.013, -0.008, 0.027, -0.017];
+        let mut lines = Vec::new();
+        for h in 1..=SPEED_HARMONICS {
+            let o = offsets_rel[h - 1];
+            lines.push(line(0, h, f1, h as f64 * f1 * (1.0 + o)));
+            // Stage 2 scattered the other way, except harmonic 1, which
+            // agrees with stage 1's harmonic 1.
+            let o2 = if h == 1 { o } else { -o / 2.0 };
+            lines.push(line(1, h, f2, h as f64 * f2 * (1.0 + o2)));
+        }
+        let (_, rms) = refine_speed(r0, &lines, df);
+        assert!(rms.unwrap() > 0.005, "{rms:?}");
+    }
 }
+
+

@@ -161,9 +161,15 @@ fn explicit_flags_win_over_a_wrong_sidecar() {
     assert_eq!(r["settings"]["gearbox"], gb.to_str().unwrap());
     assert_eq!(r["speed"]["source"], "given");
     assert_eq!(r["speed"]["given_rpm"], SPEED_RPM);
-    assert_eq!(
+    // The expected mesh line is the reported speed's (to rounding: the
+    // kinematics divide before they multiply).
+    let (expected, at_speed) = (
         f64_at(r, "/spectrum/stages/0/expected_mesh_hz"),
-        stage1_mesh_hz(f64_at(r, "/speed/input_speed_rpm"))
+        stage1_mesh_hz(f64_at(r, "/speed/input_speed_rpm")),
+    );
+    assert!(
+        (expected - at_speed).abs() <= 1e-12 * at_speed,
+        "{expected} vs {at_speed}"
     );
     assert_eq!(r["settings"]["input_torque_n_m"], 0.0);
     assert_eq!(
