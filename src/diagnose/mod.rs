@@ -1482,5 +1482,3 @@ mod tests {
         assert!(rms.unwrap() > 0.005, "{rms:?}");
     }
 }
-
-

@@ -53,10 +53,30 @@
 //! by `2 G` (valid under any dependence); stored as `-ln p` against
 //! `Exp(1)`.
 //!
+//! # The one-tooth template (the item's p-value)
+//! A broken tooth is in mesh for about one mesh period per turn, so its
+//! modulation is a pulse one tooth (`1/Z` revolution) wide, whose sidebands
+//! spread over about `|d| < 2Z` orders around every harmonic: McFadden's
+//! half-spacing band holds only 54-57 % of their power. The p-value
+//! comes from the matched filter of such a pulse instead: every free order
+//! within a whole spacing (`|d| < Z`, so an order between two harmonics
+//! enters both bands), weighted by the Hann pulse's spectrum
+//! ([`one_tooth_pulse_weight`], 90-91 % of the power), on a grid of
+//! `G = next_pow2(2Z + 1)` angles. A shared order correlates the
+//! coefficients at `d` and `d - Z`, so the null variance at angle `t` is
+//! `V + 2 Re(B e^{2 pi i Z t / G})` rather than a constant: `V` is the
+//! pooled mean as above and `B` the Fourier coefficient at `Z` of the
+//! surrogates' per-angle powers; the degrees of freedom take the shared
+//! orders' covariance at its Cauchy-Schwarz bound (conservative). The
+//! half-spacing reading is kept beside it (same harmonics, same weights'
+//! carriers and noise) for naming.
+//!
 //! Naming the stage: the modulation is real (or imaginary) only against its
 //! own mesh's carrier; read in the other stage's bands, the same sidebands
 //! project with an unrelated phase and lose half their power on average.
-//! The stage whose item has the smallest p-value names the gear.
+//! The item's excess (`excess_sd`) is the half-spacing reading's largest
+//! statistic (docs/decision-rule.md section 4 compares the two readings
+//! as namers).
 
 use super::tsa::{
     item_from_p, order_spectra_from, OrderOptions, OrderSpectra, Upsampled, MIN_REVOLUTIONS,
@@ -115,7 +135,6 @@ pub fn demod_items(
 ) -> Vec<Evidence> {
     let mut out = Vec::new();
     let axes = spec.bins.len();
-    let n = spec.revolutions - 1;
     if spec.revolutions < MIN_REVOLUTIONS {
         return out;
     }
@@ -141,14 +160,9 @@ pub fn demod_items(
     let revs = spec.revolutions;
     for &(gear, teeth, stage) in &on_shaft {
         let z = teeth as usize;
-        let g = z.next_power_of_two();
-        let ifft = planner.plan_fft_inverse(g);
-        let mut scratch = vec![Complex::default(); ifft.get_inplace_scratch_len()];
-        // Per (modulation, offset): the matched combination's coefficient
-        // at each baseband order d (index d mod G), summed over axes and
-        // harmonics; its inverse transform is the combination at G angles.
-        let mut matched = vec![vec![Complex::<f64>::default(); g]; 2 * revs];
-        let mut bands = Vec::new();
+        // The harmonics read (their carriers present, their half-spacing
+        // bands holding enough free orders) and each axis' weight.
+        let mut harmonics: Vec<Harmonic> = Vec::new();
         let mut h = 1;
         loop {
             if opts.max_harmonic.is_some_and(|mh| h > mh) {
@@ -158,107 +172,63 @@ pub fn demod_items(
             if (c + z / 2) as f64 >= top || c + z / 2 > max_order {
                 break;
             }
-            let orders: Vec<usize> = (c.saturating_sub(z / 2)..=c + z / 2)
-                .filter(|&k| {
-                    let d = k.abs_diff(c);
-                    2 * d < z
-                        && d >= MIN_SIDEBAND_ORDER
-                        && spec.free[k]
-                        && nearest_is(k, c, &on_shaft, teeth, max_order)
-                })
+            let in_band = |k: usize, half_open: usize| {
+                let d = k.abs_diff(c);
+                d < half_open
+                    && d >= MIN_SIDEBAND_ORDER
+                    && spec.free[k]
+                    && nearest_is(k, c, &on_shaft, teeth, max_order)
+            };
+            let narrow: Vec<usize> = (c.saturating_sub(z / 2)..=c + z / 2)
+                .filter(|&k| 2 * k.abs_diff(c) < z && in_band(k, z))
                 .collect();
             let hf = h as f64;
             h += 1;
-            if orders.len() < MIN_BAND_ORDERS {
+            if narrow.len() < MIN_BAND_ORDERS {
                 continue;
             }
-            let mut used = false;
-            for a in 0..axes {
+            let mut weights = vec![None; axes];
+            for (a, w) in weights.iter_mut().enumerate() {
                 // Per-bin noise power of the band from the surrogate offsets.
                 let mut noise = 0.0;
-                for &k in &orders {
+                for &k in &narrow {
                     for j in 1..revs {
                         noise += spec.bin(a, k, j).norm_sqr();
                     }
                 }
-                noise /= (orders.len() * (revs - 1)) as f64;
+                noise /= (narrow.len() * (revs - 1)) as f64;
                 let carrier = spec.tsa_coefficients[a][c] * gain;
-                if !(noise > 0.0 && carrier.norm_sqr() > CARRIER_PRESENT_FACTOR * noise) {
-                    continue;
-                }
-                used = true;
-                // Variance of delta at one angle: the band's bins summed.
-                let var = noise * orders.len() as f64;
-                let w_am = carrier.conj() / var;
-                let w_pm = w_am * hf;
-                for j in 0..revs {
-                    for &k in &orders {
-                        let d = (k as isize - c as isize).rem_euclid(g as isize) as usize;
-                        let x = spec.bin(a, k, j);
-                        matched[2 * j][d] += w_am * x;
-                        matched[2 * j + 1][d] += w_pm * x;
-                    }
+                if noise > 0.0 && carrier.norm_sqr() > CARRIER_PRESENT_FACTOR * noise {
+                    *w = Some((carrier.conj(), noise));
                 }
             }
-            if used {
-                bands.push(c);
+            if weights.iter().all(Option::is_none) {
+                continue;
             }
+            // The one-tooth template reads up to a whole spacing each side
+            // (below the record's top order).
+            let wide: Vec<usize> = (c.saturating_sub(z - 1)..=(c + z - 1).min(max_order))
+                .filter(|&k| (k as f64) < top && in_band(k, z))
+                .collect();
+            harmonics.push(Harmonic {
+                carrier_order: c,
+                harmonic: hf,
+                narrow,
+                wide,
+                weights,
+            });
         }
-        if bands.is_empty() {
+        if harmonics.is_empty() {
             continue;
         }
-        // The pooled null variance of each combination (one angle) and its
-        // Satterthwaite degrees of freedom, from the surrogate offsets'
-        // per-order powers (module docs).
-        let pooled: [(f64, f64); 2] = std::array::from_fn(|m| {
-            let mut per_order = vec![0.0; g];
-            for j in 1..revs {
-                for (acc, v) in per_order.iter_mut().zip(&matched[2 * j + m]) {
-                    *acc += v.norm_sqr() / n as f64;
-                }
-            }
-            let total: f64 = per_order.iter().sum();
-            let squares: f64 = per_order.iter().map(|s| s * s).sum();
-            let dof = if squares > 0.0 {
-                2.0 * n as f64 * total * total / squares
-            } else {
-                0.0
-            };
-            (total, dof)
-        });
-        for row in matched.iter_mut() {
-            ifft.process_with_scratch(row, &mut scratch);
-        }
-        // At every angle: the amplitude-matched combination's real part
-        // and the phase-matched one's imaginary part, over the larger of
-        // the angle's own surrogate power and the pooled one, against
-        // F(1, dof) of the pooled estimate (conservative: module docs).
-        let mut best = (1.0_f64, 0usize, 0usize);
-        let mut best_u = 0.0_f64;
-        for (m, &(pooled_var, dof)) in pooled.iter().enumerate() {
-            let Ok(dist) = FisherSnedecor::new(1.0, dof.max(2.0 * n as f64)) else {
-                continue;
-            };
-            #[allow(clippy::needless_range_loop)] // t indexes every offset's row
-            for t in 0..g {
-                let local: f64 = (1..revs)
-                    .map(|j| matched[2 * j + m][t].norm_sqr())
-                    .sum::<f64>()
-                    / n as f64;
-                let den = local.max(pooled_var);
-                if den <= 0.0 {
-                    continue;
-                }
-                let v = matched[m][t];
-                let part = if m == 0 { v.re } else { v.im };
-                let u = 2.0 * part * part / den;
-                let p = dist.sf(u);
-                if p < best.0 || (p == best.0 && u > best_u) {
-                    best = (p, m, t);
-                    best_u = u;
-                }
-            }
-        }
+        let bands: Vec<usize> = harmonics.iter().map(|h| h.carrier_order).collect();
+        let pulse = read_template(spec, &harmonics, z, Template::OneToothPulse, planner);
+        let narrow = read_template(spec, &harmonics, z, Template::HalfSpacing, planner);
+        let (Some(pulse), Some(narrow)) = (pulse, narrow) else {
+            continue;
+        };
+        let g = pulse.grid;
+        let best = (pulse.p_min, pulse.modulation, pulse.angle_index);
         let tests = 2 * g;
         let p = (best.0 * tests as f64).min(1.0);
         let theta_rad = 2.0 * std::f64::consts::PI * best.2 as f64 / g as f64;
@@ -266,8 +236,8 @@ pub fn demod_items(
         let fr = spec.shaft_freq_hz;
         let backing = vec![
             Backing::Band {
-                lo_hz: (bands[0] as f64 - z as f64 / 2.0) * fr,
-                hi_hz: (bands[0] as f64 + z as f64 / 2.0) * fr,
+                lo_hz: (bands[0] as f64 - z as f64) * fr,
+                hi_hz: (bands[0] as f64 + z as f64) * fr,
             },
             Backing::Value {
                 name: "mesh harmonics demodulated (count)".into(),
@@ -308,10 +278,233 @@ pub fn demod_items(
         // quantile of p: that saturates where p underflows (about 37 sd),
         // so every strong fault tied the two stages of a shared shaft,
         // whose naming compares these excesses (`fuse`).
-        item.excess_sd = best_u.sqrt();
+        item.excess_sd = narrow.u_max.sqrt();
         out.push(item);
     }
     out
+}
+
+/// One mesh harmonic read on a shaft: its carrier order `hZ`, the free
+/// orders of its half-spacing and whole-spacing bands, and per axis the
+/// conjugate carrier (scaled as the band's bins) and the per-bin noise
+/// power, or `None` where the carrier is too weak to demodulate.
+struct Harmonic {
+    carrier_order: usize,
+    harmonic: f64,
+    narrow: Vec<usize>,
+    wide: Vec<usize>,
+    weights: Vec<Option<(Complex<f64>, f64)>>,
+}
+
+/// How the sidebands of each mesh harmonic are weighted into the matched
+/// combination (module docs).
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Template {
+    /// McFadden's band: the orders nearer `hZ` than any other harmonic
+    /// (`|d| < Z/2`), equally weighted, normalised by the band's variance.
+    HalfSpacing,
+    /// The matched filter of a one-tooth pulse: every order within a
+    /// whole spacing (`|d| < Z`), weighted by the spectrum of a Hann pulse
+    /// one tooth wide; an order between two harmonics enters both.
+    OneToothPulse,
+}
+
+impl Template {
+    /// Angles of the grid: a power of two that holds every baseband order
+    /// of the band without aliasing (`2Z + 1` distinct orders for the
+    /// whole spacing, so that `Z` and `-Z` stay apart).
+    fn grid(self, z: usize) -> usize {
+        match self {
+            Template::HalfSpacing => z.next_power_of_two(),
+            Template::OneToothPulse => (2 * z + 1).next_power_of_two(),
+        }
+    }
+
+    fn orders(self, h: &Harmonic) -> &[usize] {
+        match self {
+            Template::HalfSpacing => &h.narrow,
+            Template::OneToothPulse => &h.wide,
+        }
+    }
+}
+
+/// Fourier coefficient at baseband order `d` of a Hann pulse one tooth
+/// (`1/Z` revolution) wide, relative to its value at `d = 0`:
+/// `sinc(d/Z) / (1 - (d/Z)^2)` with `sinc(x) = sin(pi x) / (pi x)`; it
+/// falls to 0.5 at `d = Z` and to zero at `2Z`. For the bench's 25-60
+/// teeth the pulse has 90-91 % of its sideband power (orders 3 and beyond)
+/// within `|d| < Z`, against 54-57 % within McFadden's `Z/2`.
+pub fn one_tooth_pulse_weight(d: f64, z: f64) -> f64 {
+    let x = d / z;
+    if x == 0.0 {
+        return 1.0;
+    }
+    if (x.abs() - 1.0).abs() < 1e-12 {
+        return 0.5;
+    }
+    let px = std::f64::consts::PI * x;
+    px.sin() / px / (1.0 - x * x)
+}
+
+/// What one template read: the smallest per-angle p-value (before the
+/// Bonferroni correction) and where, the largest statistic, the grid.
+struct TemplateReading {
+    grid: usize,
+    p_min: f64,
+    /// 0: amplitude-matched, 1: phase-matched.
+    modulation: usize,
+    angle_index: usize,
+    u_max: f64,
+}
+
+/// The matched combination of `template` at every angle of its grid and
+/// offset, its pooled null and the smallest p-value (module docs).
+fn read_template(
+    spec: &OrderSpectra,
+    harmonics: &[Harmonic],
+    z: usize,
+    template: Template,
+    planner: &mut crate::dsp::plans::ComplexPlans,
+) -> Option<TemplateReading> {
+    let revs = spec.revolutions;
+    let n = revs - 1;
+    let g = template.grid(z);
+    let ifft = planner.plan_fft_inverse(g);
+    let mut scratch = vec![Complex::default(); ifft.get_inplace_scratch_len()];
+    // Per (modulation, offset): the matched combination's coefficient at
+    // each baseband order d (index d mod G), summed over axes and
+    // harmonics; its inverse transform is the combination at G angles.
+    let mut matched = vec![vec![Complex::<f64>::default(); g]; 2 * revs];
+    for hm in harmonics {
+        let c = hm.carrier_order as isize;
+        let orders = template.orders(hm);
+        for (a, w) in hm.weights.iter().enumerate() {
+            let Some((carrier_conj, noise)) = *w else {
+                continue;
+            };
+            for &k in orders {
+                let d = k as isize - c;
+                // The per-bin matched weight: the carrier's (and for the
+                // pulse the pulse's spectrum's) over the bin's noise; the
+                // half-spacing band keeps McFadden's band-variance scaling.
+                let w_am = match template {
+                    Template::HalfSpacing => carrier_conj / (noise * hm.narrow.len() as f64),
+                    Template::OneToothPulse => {
+                        carrier_conj * (one_tooth_pulse_weight(d as f64, z as f64) / noise)
+                    }
+                };
+                let w_pm = w_am * hm.harmonic;
+                let idx = d.rem_euclid(g as isize) as usize;
+                for j in 0..revs {
+                    let x = spec.bin(a, k, j);
+                    matched[2 * j][idx] += w_am * x;
+                    matched[2 * j + 1][idx] += w_pm * x;
+                }
+            }
+        }
+    }
+    // The pooled null variance of each combination (its mean over the
+    // angles) and its Satterthwaite degrees of freedom, from the surrogate
+    // offsets' per-order powers. With the whole-spacing template the
+    // orders d and d - Z of neighbouring harmonics share bins, so their
+    // coefficients correlate; the Cauchy-Schwarz bound of that covariance
+    // (`|cov| <= sqrt(s_d s_{d-Z})`) enters the variance of the estimate,
+    // which keeps the degrees of freedom on the conservative side.
+    let pooled: [(f64, f64); 2] = std::array::from_fn(|m| {
+        let mut per_order = vec![0.0; g];
+        for j in 1..revs {
+            for (acc, v) in per_order.iter_mut().zip(&matched[2 * j + m]) {
+                *acc += v.norm_sqr() / n as f64;
+            }
+        }
+        let total: f64 = per_order.iter().sum();
+        let mut squares: f64 = per_order.iter().map(|s| s * s).sum();
+        if template == Template::OneToothPulse {
+            for d in 1..z {
+                squares += 2.0 * per_order[d] * per_order[(d + g - z) % g];
+            }
+        }
+        let dof = if squares > 0.0 {
+            2.0 * n as f64 * total * total / squares
+        } else {
+            0.0
+        };
+        (total, dof)
+    });
+    for row in matched.iter_mut() {
+        ifft.process_with_scratch(row, &mut scratch);
+    }
+    let mut reading = TemplateReading {
+        grid: g,
+        p_min: 1.0,
+        modulation: 0,
+        angle_index: 0,
+        u_max: 0.0,
+    };
+    let mut local = vec![0.0; g];
+    for (m, &(pooled_var, dof)) in pooled.iter().enumerate() {
+        for (t, l) in local.iter_mut().enumerate() {
+            *l = (1..revs)
+                .map(|j| matched[2 * j + m][t].norm_sqr())
+                .sum::<f64>()
+                / n as f64;
+        }
+        // The null variance at angle t. Half-spacing: the same at every
+        // angle (stationary noise). Whole spacing: a bin shared by orders d
+        // and d - Z adds a cross term that turns with e^{2 pi i Z t / G},
+        // so the variance is V + 2 Re(B e^{2 pi i Z t / G}); V is the
+        // pooled mean and B the locals' Fourier coefficient at Z.
+        let cross = match template {
+            Template::HalfSpacing => Complex::default(),
+            Template::OneToothPulse => {
+                local
+                    .iter()
+                    .enumerate()
+                    .map(|(t, l)| {
+                        l * Complex::from_polar(
+                            1.0,
+                            -2.0 * std::f64::consts::PI * (z * t) as f64 / g as f64,
+                        )
+                    })
+                    .sum::<Complex<f64>>()
+                    / g as f64
+            }
+        };
+        // Largest statistic of this modulation over the angles: its
+        // p-value is monotone in u (one F distribution per modulation).
+        let mut best: Option<(f64, usize)> = None;
+        for (t, &l) in local.iter().enumerate() {
+            let turn =
+                Complex::from_polar(1.0, 2.0 * std::f64::consts::PI * (z * t) as f64 / g as f64);
+            let pooled_t = pooled_var + 2.0 * (cross * turn).re;
+            // The larger of the angle's own surrogate power and the pooled
+            // one (conservative: module docs).
+            let den = l.max(pooled_t);
+            if den <= 0.0 {
+                continue;
+            }
+            let v = matched[m][t];
+            let part = if m == 0 { v.re } else { v.im };
+            let u = 2.0 * part * part / den;
+            if best.is_none_or(|(b, _)| u > b) {
+                best = Some((u, t));
+            }
+        }
+        let Some((u, t)) = best else {
+            continue;
+        };
+        let Ok(dist) = FisherSnedecor::new(1.0, dof.max(2.0 * n as f64)) else {
+            continue;
+        };
+        let p = dist.sf(u);
+        if p < reading.p_min || (p == reading.p_min && u > reading.u_max) {
+            reading.p_min = p;
+            reading.modulation = m;
+            reading.angle_index = t;
+        }
+        reading.u_max = reading.u_max.max(u);
+    }
+    Some(reading)
 }
 
 /// True when order `k` is strictly nearer the harmonic `c` of the gear with
@@ -398,4 +591,36 @@ pub fn tsa_and_demod_evidence(
         d.extend(di);
     }
     (t, d)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The weight against the pulse's Fourier coefficient by quadrature:
+    /// `P(d) = int 0.5 (1 + cos 2 pi Z t) cos(2 pi d t) dt` over the tooth
+    /// `|t| < 1 / (2Z)`, relative to `P(0) = 1 / (2Z)`.
+    #[test]
+    fn one_tooth_pulse_weight_is_the_hann_pulse_spectrum() {
+        let z = 45.0;
+        let steps = 20_000;
+        let h = 1.0 / z / steps as f64;
+        for d in [
+            0.0, 1.0, 3.0, 10.0, 22.0, 44.0, 45.0, 60.0, 89.0, 90.0, 120.0,
+        ] {
+            // Simpson's rule over [-1/(2Z), 1/(2Z)].
+            let f = |i: usize| {
+                let t = -0.5 / z + i as f64 * h;
+                let tau = std::f64::consts::TAU;
+                0.5 * (1.0 + (tau * z * t).cos()) * (tau * d * t).cos()
+            };
+            let mut sum = f(0) + f(steps);
+            for i in 1..steps {
+                sum += if i % 2 == 1 { 4.0 } else { 2.0 } * f(i);
+            }
+            let p = sum * h / 3.0 * 2.0 * z;
+            let w = one_tooth_pulse_weight(d, z);
+            assert!((w - p).abs() < 1e-9, "d = {d}: {w} vs {p}");
+        }
+    }
 }
