@@ -193,12 +193,9 @@ fn axis_cells(
                 (Err(e), _) => Err(e.clone()),
                 (_, None) => Err(format!("gear {} is not in the gearbox", gi.gear)),
                 (Ok(t), Some(orders)) => engine
-                    .indicators(t, &orders)
-                    .map_err(|e| e.to_string())
-                    .and_then(|ind| {
-                        let parts = engine.decompose(t, &orders).map_err(|e| e.to_string())?;
-                        Ok((ind, peak_turns(&parts.difference)))
-                    }),
+                    .indicators_and_parts(t, &orders)
+                    .map(|(ind, parts)| (ind, peak_turns(&parts.difference)))
+                    .map_err(|e| e.to_string()),
             };
         }
     }

@@ -172,15 +172,16 @@ pub fn demod_items(
             if (c + z / 2) as f64 >= top || c + z / 2 > max_order {
                 break;
             }
-            let in_band = |k: usize, half_open: usize| {
+            let in_band = |k: usize| {
                 let d = k.abs_diff(c);
-                d < half_open
-                    && d >= MIN_SIDEBAND_ORDER
-                    && spec.free[k]
-                    && nearest_is(k, c, &on_shaft, teeth, max_order)
+                d < z && d >= MIN_SIDEBAND_ORDER && spec.free[k]
             };
             let narrow: Vec<usize> = (c.saturating_sub(z / 2)..=c + z / 2)
-                .filter(|&k| 2 * k.abs_diff(c) < z && in_band(k, z))
+                .filter(|&k| {
+                    2 * k.abs_diff(c) < z
+                        && in_band(k)
+                        && nearest_is(k, c, &on_shaft, teeth, max_order)
+                })
                 .collect();
             let hf = h as f64;
             h += 1;
@@ -206,9 +207,11 @@ pub fn demod_items(
                 continue;
             }
             // The one-tooth template reads up to a whole spacing each side
-            // (below the record's top order).
+            // (below the record's top order), across the other gears'
+            // harmonics too (their carriers are known lines, not free):
+            // the pulse's sidebands are there whichever harmonic is nearer.
             let wide: Vec<usize> = (c.saturating_sub(z - 1)..=(c + z - 1).min(max_order))
-                .filter(|&k| (k as f64) < top && in_band(k, z))
+                .filter(|&k| (k as f64) < top && in_band(k))
                 .collect();
             harmonics.push(Harmonic {
                 carrier_order: c,

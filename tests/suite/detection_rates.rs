@@ -622,6 +622,8 @@ struct Outcome {
     /// With `GF_FUSE`: the verdict with the reported-only kinds fused.
     fused_fault: bool,
     fused_gear_named: bool,
+    /// With `GF_ALPHA2`: called FAULT at that false-alarm rate.
+    fault_at_alpha2: bool,
 }
 
 /// The baseline on a generated recording: told the first resonance, reads
@@ -699,6 +701,7 @@ fn run_one(gb: &Gearbox, row: &Row, seed: u64) -> Outcome {
         Err(_) => o.error = true,
         Ok(d) => {
             o.called_fault = d.verdict == Verdict::Fault;
+            o.fault_at_alpha2 = alpha2().is_some_and(|a| d.fusion.min_corrected_p_value < a);
             if let Some(f) = g.truth.fault {
                 o.gear_named = o.called_fault && d.suspected_gears.first() == Some(&f.gear);
                 o.shaft_named = o.called_fault && d.suspected_shaft == g.truth.fault_shaft;
@@ -713,6 +716,13 @@ fn run_one(gb: &Gearbox, row: &Row, seed: u64) -> Outcome {
         }
     }
     o
+}
+
+/// Experiment (`GF_ALPHA2=0.005`): a second recording-level false-alarm
+/// rate, whose verdict (the smallest corrected p-value below it) the
+/// table gives beside the default's; `None` without `GF_ALPHA2`.
+fn alpha2() -> Option<f64> {
+    std::env::var("GF_ALPHA2").ok().and_then(|v| v.parse().ok())
 }
 
 /// Experiment (`GF_FUSE=demod`, `tsa` or `demod,tsa`): the verdict the
@@ -758,6 +768,7 @@ struct Tally {
     env_shaft_named: usize,
     fused_fault: usize,
     fused_gear_named: usize,
+    fault_at_alpha2: usize,
 }
 
 fn tally(gb: &Gearbox, row: &Row, seeds: impl IntoParallelIterator<Item = u64>) -> Tally {
@@ -773,6 +784,7 @@ fn tally(gb: &Gearbox, row: &Row, seeds: impl IntoParallelIterator<Item = u64>) 
         env_shaft_named: count(|o| o.env_shaft_named),
         fused_fault: count(|o| o.fused_fault),
         fused_gear_named: count(|o| o.fused_gear_named),
+        fault_at_alpha2: count(|o| o.fault_at_alpha2),
     }
 }
 
@@ -1024,10 +1036,14 @@ fn rates_table() {
     let fused_head = fused.as_ref().map_or(String::new(), |k| {
         format!(" fused with {k}: false alarm / detected % | fused: gear named % |")
     });
-    println!("| row | N | errors | gearfault: false alarm / detected % | gear named % of detected | shaft named % of detected | envelope: false alarm / detected % | envelope shaft named % of detected |{fused_head}");
+    let alpha2_head = alpha2().map_or(String::new(), |a| {
+        format!(" at false-alarm rate {a}: false alarm / detected % |")
+    });
+    println!("| row | N | errors | gearfault: false alarm / detected % | gear named % of detected | shaft named % of detected | envelope: false alarm / detected % | envelope shaft named % of detected |{fused_head}{alpha2_head}");
     println!(
-        "|---|---|---|---|---|---|---|---|{}",
-        if fused.is_some() { "---|---|" } else { "" }
+        "|---|---|---|---|---|---|---|---|{}{}",
+        if fused.is_some() { "---|---|" } else { "" },
+        if alpha2().is_some() { "---|" } else { "" }
     );
     for ((_, row), t) in rows.iter().zip(&tallies) {
         let faulty = row.options.fault.is_some();
@@ -1041,8 +1057,13 @@ fn rates_table() {
         } else {
             String::new()
         };
+        let alpha2_col = if alpha2().is_some() {
+            format!(" {} |", pct(t.fault_at_alpha2, t.n))
+        } else {
+            String::new()
+        };
         println!(
-            "| {} | {} | {} | {} | {} | {} | {} | {} |{fused_cols}",
+            "| {} | {} | {} | {} | {} | {} | {} | {} |{fused_cols}{alpha2_col}",
             row.name,
             t.n,
             t.errors,
