@@ -206,15 +206,19 @@ pub fn classify_poincare<P: AsRef<[f64]>>(
     classify_poincare_with(points, options, Trig::Std)
 }
 
-/// Which `sin_cos` the 0-1 test's translation variables use.
+/// Which arithmetic the 0-1 test uses: `sin_cos` of the translation
+/// variables and the FFT autocorrelation's lengths.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) enum Trig {
-    /// The standard library's (glibc's): `orbit`'s and the public API's bits.
+    /// The standard library's (glibc's) `sin_cos` and a complex transform
+    /// pair of length `2 N` padded to a power of two: `orbit`'s and the
+    /// public API's bits.
     Std,
     /// The lockstep ensemble's vectorised polynomial (~1 ulp, not glibc's
-    /// bits; `super::ensemble::PolyMath`), eight angles at a time: for
-    /// sweeps, whose arithmetic is their own already. glibc's `sincos`
-    /// was ~7 % of a one-core sweep's profile.
+    /// bits; `super::ensemble::PolyMath`), eight angles at a time, and the
+    /// shorter transforms of `zero_one_test_sweep`: for sweeps, whose
+    /// arithmetic is their own already. glibc's `sincos` was ~7 % of a
+    /// one-core sweep's profile, the transforms ~10 %.
     Poly,
 }
 
@@ -321,6 +325,9 @@ pub(crate) fn zero_one_test_with(
     }
     let n_cut = ((n as f64 * ZERO_ONE_NCUT_FRACTION).round() as usize).max(1);
     let mean = phi.iter().sum::<f64>() / n as f64;
+    if trig == Trig::Poly {
+        return Ok(zero_one_test_sweep(phi, options, n_cut, mean));
+    }
     let fft_len = (2 * n).next_power_of_two();
     let mut planner = FftPlanner::<f64>::new();
     let forward = planner.plan_fft_forward(fft_len);
@@ -339,10 +346,7 @@ pub(crate) fn zero_one_test_with(
     let mut k_per_c = Vec::with_capacity(options.c_count);
     for _ in 0..options.c_count {
         let c: f64 = rng.gen_range(ZERO_ONE_C_MIN_RAD..ZERO_ONE_C_MAX_RAD);
-        match trig {
-            Trig::Std => translation_variables(phi, c, &mut z),
-            Trig::Poly => translation_variables_poly(phi, c, &mut z),
-        }
+        translation_variables(phi, c, &mut z);
         for (j, zj) in z.iter().enumerate() {
             energy_prefix[j + 1] = energy_prefix[j] + zj.norm_sqr();
         }
@@ -368,15 +372,108 @@ pub(crate) fn zero_one_test_with(
         }
         k_per_c.push((c, correlation_with_index(&d, msd_scale)));
     }
+    Ok(ZeroOneResult {
+        k: median_k(&k_per_c),
+        k_per_c,
+    })
+}
+
+/// The median of the `K_c` of `(c, K_c)` pairs (at least one).
+fn median_k(k_per_c: &[(f64, f64)]) -> f64 {
     let mut ks: Vec<f64> = k_per_c.iter().map(|&(_, k)| k).collect();
     ks.sort_by(f64::total_cmp);
     let mid = ks.len() / 2;
-    let k = if ks.len() % 2 == 1 {
+    if ks.len() % 2 == 1 {
         ks[mid]
     } else {
         (ks[mid - 1] + ks[mid]) / 2.0
-    };
-    Ok(ZeroOneResult { k, k_per_c })
+    }
+}
+
+/// [`zero_one_test_with`] in the sweeps' arithmetic ([`Trig::Poly`]): the
+/// same statistic, the same `c` values, sums in the same order, with three
+/// changes that move `K` by round-off only (unit tests: `M(n)` against
+/// [`zero_one_msd_naive`], `K` against [`zero_one_test`]):
+///
+/// - the padded length is the power of two at least `N + n_cut`, not
+///   `2 N`: a circular correlation of a zero-padded series of length `L`
+///   equals the linear one at every lag `n` with `L >= N + n`, and only
+///   `n <= n_cut` is used (512 instead of 1024 points for the sweeps'
+///   400 strobes);
+/// - the second transform is a real-input one: only the real part of the
+///   autocorrelation, `sum_k |Z_k|^2 cos(2 pi k n / L)`, enters `M(n)`, and
+///   that is the real part of the forward transform of the real `|Z_k|^2`
+///   (half a complex transform);
+/// - the translation variables' angles and the oscillatory term's
+///   `cos(n c)` by the ensemble's polynomial `sin_cos`, eight at a time.
+///
+/// The two FFTs per `c` were ~10 % of a one-core sweep's profile, the
+/// glibc `cos` of the oscillatory term ~1 % (docs/model.md "Speed").
+fn zero_one_test_sweep(
+    phi: &[f64],
+    options: &ZeroOneOptions,
+    n_cut: usize,
+    mean: f64,
+) -> ZeroOneResult {
+    use super::ensemble::{LaneMath, PolyMath};
+    const CHUNK: usize = 8;
+    let n = phi.len();
+    let fft_len = (n + n_cut).next_power_of_two();
+    let forward = FftPlanner::<f64>::new().plan_fft_forward(fft_len);
+    let cosine = RealFftPlanner::<f64>::new().plan_fft_forward(fft_len);
+    let zero = Complex::new(0.0, 0.0);
+    let mut scratch = vec![zero; forward.get_inplace_scratch_len()];
+    let mut real_scratch = cosine.make_scratch_vec();
+    let mut power = cosine.make_input_vec();
+    let mut spectrum = cosine.make_output_vec();
+    let mut z = vec![zero; n];
+    let mut buf = vec![zero; fft_len];
+    let mut energy_prefix = vec![0.0; n + 1];
+    let mut d = vec![0.0; n_cut];
+    // 1 - cos(n c) for n = 1..=n_cut, padded to whole chunks.
+    let mut one_minus_cos = vec![0.0; n_cut.div_ceil(CHUNK) * CHUNK];
+    let mut rng = ChaCha8Rng::seed_from_u64(options.seed);
+    let mut k_per_c = Vec::with_capacity(options.c_count);
+    for _ in 0..options.c_count {
+        let c: f64 = rng.gen_range(ZERO_ONE_C_MIN_RAD..ZERO_ONE_C_MAX_RAD);
+        translation_variables_poly(phi, c, &mut z);
+        for (j, zj) in z.iter().enumerate() {
+            energy_prefix[j + 1] = energy_prefix[j] + zj.norm_sqr();
+        }
+        buf[..n].copy_from_slice(&z);
+        buf[n..].iter_mut().for_each(|b| *b = zero);
+        forward.process_with_scratch(&mut buf, &mut scratch);
+        for (p, b) in power.iter_mut().zip(&buf) {
+            *p = b.norm_sqr();
+        }
+        cosine
+            .process_with_scratch(&mut power, &mut spectrum, &mut real_scratch)
+            .expect("buffers sized by the plan");
+        for (chunk, out) in one_minus_cos.chunks_exact_mut(CHUNK).enumerate() {
+            let angles: [f64; CHUNK] = std::array::from_fn(|i| (chunk * CHUNK + i + 1) as f64 * c);
+            let (_, cos) = PolyMath::sin_cos(&angles);
+            for (o, cs) in out.iter_mut().zip(cos) {
+                *o = 1.0 - cs;
+            }
+        }
+        // spectrum[lag].re / fft_len = Re sum_j z(j + lag) conj(z(j)).
+        let mut msd_scale = 0.0f64;
+        let per_osc = mean * mean / one_minus_cos[0];
+        for lag in 1..=n_cut {
+            let terms = n - lag;
+            let late = energy_prefix[n] - energy_prefix[lag];
+            let early = energy_prefix[terms];
+            let cross = spectrum[lag].re / fft_len as f64;
+            let m = (late + early - 2.0 * cross) / terms as f64;
+            d[lag - 1] = m - per_osc * one_minus_cos[lag - 1];
+            msd_scale = msd_scale.max(m.abs());
+        }
+        k_per_c.push((c, correlation_with_index(&d, msd_scale)));
+    }
+    ZeroOneResult {
+        k: median_k(&k_per_c),
+        k_per_c,
+    }
 }
 
 /// `z(j) = sum_{i=1}^{j} phi_i e^{i i c}` for j = 1..N (stored at j - 1).
@@ -612,5 +709,80 @@ impl BenettinAccumulator {
     /// Total time accumulated, in the unit of `dt`.
     pub fn elapsed_time(&self) -> f64 {
         self.elapsed_time
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn logistic(r: f64, n: usize) -> Vec<f64> {
+        let mut x = 0.3;
+        (0..n)
+            .map(|_| {
+                x = r * x * (1.0 - x);
+                x
+            })
+            .collect()
+    }
+
+    /// A quasi-periodic series: two incommensurate frequencies.
+    fn quasi(n: usize) -> Vec<f64> {
+        (0..n)
+            .map(|i| {
+                let t = i as f64;
+                (t * 0.7).sin() + 0.5 * (t * 0.7 * 2f64.sqrt()).cos() + 0.1
+            })
+            .collect()
+    }
+
+    /// The sweeps' 0-1 test (shorter padded length, real-input second
+    /// transform, polynomial `sin_cos`) against an independent reference:
+    /// every `K_c` recomputed from the naive O(N n_cut) mean-square
+    /// displacement, no FFT; and `K` against the reference arithmetic's.
+    /// Lengths include the sweeps' 400 strobes (padded to 512 instead of
+    /// 1024) and lengths either side of a power of two of `N + n_cut`.
+    #[test]
+    fn sweep_zero_one_test_matches_naive_msd_and_reference() {
+        let options = ZeroOneOptions {
+            c_count: 24,
+            seed: DEFAULT_ZERO_ONE_SEED,
+        };
+        for n in [100, 400, 465, 466, 1000] {
+            for (name, phi) in [
+                ("chaotic", logistic(3.97, n)),
+                ("periodic", logistic(3.5, n)),
+                ("quasi-periodic", quasi(n)),
+            ] {
+                let fast = zero_one_test_with(&phi, &options, Trig::Poly).unwrap();
+                let reference = zero_one_test(&phi, &options).unwrap();
+                let n_cut = ((n as f64 * ZERO_ONE_NCUT_FRACTION).round() as usize).max(1);
+                let mean = phi.iter().sum::<f64>() / n as f64;
+                for (&(c, k_fast), &(c_ref, _)) in fast.k_per_c.iter().zip(&reference.k_per_c) {
+                    assert_eq!(c, c_ref);
+                    let m = zero_one_msd_naive(&phi, c, n_cut);
+                    let scale = m.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+                    let d: Vec<f64> = m
+                        .iter()
+                        .enumerate()
+                        .map(|(i, v)| {
+                            let lag = (i + 1) as f64;
+                            v - mean * mean * (1.0 - (lag * c).cos()) / (1.0 - c.cos())
+                        })
+                        .collect();
+                    let k_naive = correlation_with_index(&d, scale);
+                    assert!(
+                        (k_fast - k_naive).abs() < 1e-9,
+                        "{name}, N = {n}, c = {c}: K_c {k_fast} vs naive {k_naive}"
+                    );
+                }
+                assert!(
+                    (fast.k - reference.k).abs() < 1e-9,
+                    "{name}, N = {n}: K {} vs reference {}",
+                    fast.k,
+                    reference.k
+                );
+            }
+        }
     }
 }
