@@ -174,30 +174,39 @@ pub fn write_csv_table(
         // Rows are formatted into one chunk written when full: a few large
         // writes instead of a buffered write per row (a 50 s recording is
         // 25,600 rows, 2.1 MB; BufWriter passes chunks this large straight
-        // to the file).
-        let mut chunk = String::with_capacity(CSV_CHUNK_BYTES + CSV_ROW_MAX_BYTES);
+        // to the file). Each cell is formatted straight into the chunk at
+        // a cursor, with room for the longest cell and its separator.
+        const CELL: usize = crate::recording::csv::FORMAT_F64_MAX_BYTES;
+        let mut chunk = vec![0u8; CSV_CHUNK_BYTES + CELL + 1];
+        let mut pos = 0;
         for k in 0..rows {
-            crate::recording::csv::format_f64(index(k), &mut chunk);
-            for c in columns {
-                chunk.push(',');
-                crate::recording::csv::format_f64(c[k], &mut chunk);
+            for (j, x) in std::iter::once(index(k))
+                .chain(columns.iter().map(|c| c[k]))
+                .enumerate()
+            {
+                if pos + CELL + 1 > chunk.len() {
+                    w.write_all(&chunk[..pos])?;
+                    pos = 0;
+                }
+                if j > 0 {
+                    chunk[pos] = b',';
+                    pos += 1;
+                }
+                let cell: &mut [u8; CELL] = (&mut chunk[pos..pos + CELL])
+                    .try_into()
+                    .expect("a slice of CELL bytes");
+                pos += crate::recording::csv::format_f64_bytes(x, cell);
             }
-            chunk.push('\n');
-            if chunk.len() >= CSV_CHUNK_BYTES {
-                w.write_all(chunk.as_bytes())?;
-                chunk.clear();
-            }
+            chunk[pos] = b'\n';
+            pos += 1;
         }
-        w.write_all(chunk.as_bytes())
+        w.write_all(&chunk[..pos])
     })
 }
 
 /// Size at which [`write_csv_table`] writes its formatted rows, bytes: 256
 /// KiB, 9 writes for a 50 s recording instead of 245 of BufWriter's 8 KiB.
 const CSV_CHUNK_BYTES: usize = 1 << 18;
-/// Room for one more row past [`CSV_CHUNK_BYTES`] before the chunk grows,
-/// bytes (a row of four shortest-round-trip cells is under 100).
-const CSV_ROW_MAX_BYTES: usize = 1 << 10;
 
 /// Temporary files are created 0600; a finished output gets the mode an
 /// ordinary `File::create` would give it (0666 less the umask, read here as

@@ -441,7 +441,32 @@ struct ForceSampler<'a> {
 }
 
 impl ForceSampler<'_> {
+    /// The forces of samples `first..first + len` into `f12` and `f34`,
+    /// through [`Self::fill_avx2`] on a CPU with AVX2.
     fn fill(&mut self, first: usize, f12: &mut [f64], f34: &mut [f64]) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU has AVX2 (checked just above).
+                unsafe { self.fill_avx2(first, f12, f34) };
+                return;
+            }
+        }
+        self.fill_impl(first, f12, f34);
+    }
+
+    /// [`Self::fill_impl`] compiled for AVX2: the dense-output polynomials
+    /// and the forces in four-wide vectors instead of SSE2's two (the same
+    /// operations in the same order, no FMA contraction: the bits equal
+    /// the portable build's, so the recordings are unchanged).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn fill_avx2(&mut self, first: usize, f12: &mut [f64], f34: &mut [f64]) {
+        self.fill_impl(first, f12, f34);
+    }
+
+    #[inline(always)]
+    fn fill_impl(&mut self, first: usize, f12: &mut [f64], f34: &mut [f64]) {
         // In chunks of SUB samples, two passes: the states, angles and pulse
         // flags (the serial part: the walker and the rotation), then the
         // forces (independent per sample). Locals, not fields behind `&mut

@@ -1224,52 +1224,103 @@ fn time_rate_hz(
 /// (`format_f64_matches_std` checks all three paths on 400k values, the
 /// ties and a recording's time column).
 pub fn format_f64(x: f64, out: &mut String) {
+    let mut buf = [0u8; FORMAT_F64_MAX_BYTES];
+    let n = format_f64_bytes(x, &mut buf);
+    // ASCII: digits, sign, point, exponent, "NaN", "inf".
+    out.push_str(std::str::from_utf8(&buf[..n]).unwrap_or_default());
+}
+
+/// Room [`format_f64_bytes`] needs, bytes: its longest text is 25 (a sign,
+/// "0.0000" and 19 more digits of an exact short decimal; a shortest
+/// round-trip text is at most 24, "-1.2345678901234567e-308").
+pub const FORMAT_F64_MAX_BYTES: usize = 32;
+
+/// [`format_f64`] into the start of `out`, returning the length written:
+/// the same text as bytes, for writers that keep a cursor into a buffer of
+/// their own and copy the fixed-size `out` (a few register moves) instead
+/// of a string of variable length (a `memcpy` call per cell: with the
+/// `String` pushes, ~5 % of a 50 s `simulate -o`, docs/model.md "Speed").
+pub fn format_f64_bytes(x: f64, out: &mut [u8; FORMAT_F64_MAX_BYTES]) -> usize {
     if !x.is_finite() || may_be_a_shortest_tie(x) {
-        if format_short_exact(x, out) {
-            return;
+        if let Some(n) = format_short_exact(x, out) {
+            return n;
         }
         let a = x.abs();
-        if a == 0.0 || (1e-5..1e16).contains(&a) {
-            let _ = write!(out, "{x}");
+        let text = if a == 0.0 || (1e-5..1e16).contains(&a) {
+            format!("{x}")
         } else {
-            let _ = write!(out, "{x:e}");
-        }
-        return;
+            format!("{x:e}")
+        };
+        out[..text.len()].copy_from_slice(text.as_bytes());
+        return text.len();
     }
     let mut buffer = zmij::Buffer::new();
-    let s = buffer.format_finite(x);
+    let s = buffer.format_finite(x).as_bytes();
     if (1e-5..1e16).contains(&x.abs()) {
         // Decimal notation.
-        out.push_str(s.strip_suffix(".0").unwrap_or(s));
-        return;
+        let n = if s.ends_with(b".0") {
+            s.len() - 2
+        } else {
+            s.len()
+        };
+        copy_short(out, &s[..n]);
+        return n;
     }
-    match s.bytes().position(|b| b == b'+') {
+    match s.iter().position(|&b| b == b'+') {
         Some(i) => {
-            out.push_str(&s[..i]);
-            out.push_str(&s[i + 1..]);
+            out[..i].copy_from_slice(&s[..i]);
+            out[i..s.len() - 1].copy_from_slice(&s[i + 1..]);
+            s.len() - 1
         }
-        None => out.push_str(s),
+        None => {
+            copy_short(out, s);
+            s.len()
+        }
     }
 }
 
-/// Writes finite `x` as std's `Display` does and returns true when `x`
+/// Copies `src` (at most [`FORMAT_F64_MAX_BYTES`] bytes) to the start of
+/// `dst` by two overlapping fixed-size copies (16, 8 or 4 bytes, as
+/// `memcpy` does for short lengths), which compile to register moves
+/// instead of a library call. Written here because `copy_from_slice` of a
+/// variable length always calls `memcpy`.
+#[inline(always)]
+fn copy_short(dst: &mut [u8; FORMAT_F64_MAX_BYTES], src: &[u8]) {
+    let n = src.len();
+    if n >= 16 {
+        dst[..16].copy_from_slice(&src[..16]);
+        dst[n - 16..n].copy_from_slice(&src[n - 16..]);
+    } else if n >= 8 {
+        dst[..8].copy_from_slice(&src[..8]);
+        dst[n - 8..n].copy_from_slice(&src[n - 8..]);
+    } else if n >= 4 {
+        dst[..4].copy_from_slice(&src[..4]);
+        dst[n - 4..n].copy_from_slice(&src[n - 4..]);
+    } else {
+        for (d, &b) in dst.iter_mut().zip(src) {
+            *d = b;
+        }
+    }
+}
+
+/// Writes finite `x` as std's `Display` does and returns its length when `x`
 /// (non-zero, 1e-5 <= |x| < 1e16) has an exact decimal value `M 10^-j` with
 /// `M < 2^53`: no shorter text reads back as `x` (a text with fewer
 /// fractional digits is at least `10^-j` away, more than half an ulp of
 /// `x`, `x 2^-54`, when `M < 2^53`), and no other text of `j` fractional
 /// digits is within `10^-j` of it, so the exact digits are the unique
-/// shortest text, which std prints. Integer arithmetic only; false (and
-/// nothing written) otherwise.
-fn format_short_exact(x: f64, out: &mut String) -> bool {
+/// shortest text, which std prints. Integer arithmetic only; `None` (and
+/// nothing of use written) otherwise.
+fn format_short_exact(x: f64, out: &mut [u8; FORMAT_F64_MAX_BYTES]) -> Option<usize> {
     const LIMIT: u64 = 1 << 53;
     let a = x.abs();
     if !(a.is_finite() && (1e-5..1e16).contains(&a)) {
-        return false;
+        return None;
     }
     let bits = a.to_bits();
     let biased = ((bits >> 52) & 0x7ff) as i64;
     if biased == 0 {
-        return false;
+        return None;
     }
     let significand = (bits & ((1u64 << 52) - 1)) | (1u64 << 52);
     let zeros = significand.trailing_zeros();
@@ -1278,21 +1329,21 @@ fn format_short_exact(x: f64, out: &mut String) -> bool {
     let e2 = biased - 1075 + i64::from(zeros);
     let (digits, frac) = if e2 >= 0 {
         if e2 > 53 {
-            return false;
+            return None;
         }
         match m.checked_shl(e2 as u32) {
             Some(v) if v < LIMIT && (v >> e2) == m => (v, 0usize),
-            _ => return false,
+            _ => return None,
         }
     } else {
         // a = m 5^j 10^-j.
         let j = (-e2) as u32;
         if j > 22 {
-            return false;
+            return None;
         }
         match 5u64.checked_pow(j).and_then(|p| p.checked_mul(m)) {
             Some(v) if v < LIMIT => (v, j as usize),
-            _ => return false,
+            _ => return None,
         }
     };
     // The digits of `digits`, a point `frac` places from the right, and at
@@ -1311,12 +1362,15 @@ fn format_short_exact(x: f64, out: &mut String) -> bool {
         v /= 10;
         placed += 1;
     }
-    if x < 0.0 {
-        out.push('-');
+    let sign = usize::from(x < 0.0);
+    out[0] = b'-';
+    let text = &buf[n..];
+    let len = sign + text.len();
+    if len > FORMAT_F64_MAX_BYTES {
+        return None;
     }
-    // ASCII digits and a point.
-    out.push_str(std::str::from_utf8(&buf[n..]).unwrap_or_default());
-    true
+    out[sign..len].copy_from_slice(text);
+    Some(len)
 }
 
 /// Whether the exact decimal value of finite `x` may have at most 19
@@ -1436,16 +1490,15 @@ pub fn to_bytes(recording: &Recording, delimiter: u8) -> Vec<u8> {
     }
     let mut bytes = out.into_bytes();
     let n = recording.len_samples();
-    let mut cell = String::with_capacity(32);
+    let mut cell = [0u8; FORMAT_F64_MAX_BYTES];
     bytes.reserve(n * recording.channels.len() * 20);
     for i in 0..n {
         for (j, c) in recording.channels.iter().enumerate() {
             if j > 0 {
                 bytes.push(delimiter);
             }
-            cell.clear();
-            format_f64(c.samples[i], &mut cell);
-            bytes.extend_from_slice(cell.as_bytes());
+            let n = format_f64_bytes(c.samples[i], &mut cell);
+            bytes.extend_from_slice(&cell[..n]);
         }
         bytes.push(b'\n');
     }
