@@ -401,12 +401,29 @@ impl LaneParams {
 /// fault pulse is on, else 0 (`k - drop * 0` is `k` exactly).
 #[inline(always)]
 fn rhs<S: LaneMath>(p: &LaneParams, t: &V, y: &[V; 4], on: &V) -> [V; 4] {
+    rhs_at::<S>(p, &mesh_angles::<S>(p, t), y, on)
+}
+
+/// `(sin, cos)` of both stages' mesh angles `wm t` per lane (stage 1 in
+/// the first `LANES` entries): the part of [`rhs`] that depends on the
+/// time only, so stages at one time share it.
+type MeshAngles = ([f64; 2 * LANES], [f64; 2 * LANES]);
+
+/// The mesh angles of every lane at its time `t` (dimensionless).
+#[inline(always)]
+fn mesh_angles<S: LaneMath>(p: &LaneParams, t: &V) -> MeshAngles {
     let mut arg = [0.0; 2 * LANES];
     for l in 0..LANES {
         arg[l] = p.wm[0][l] * t[l];
         arg[LANES + l] = p.wm[1][l] * t[l];
     }
-    let (sn, cs) = S::sin_cos(&arg);
+    S::sin_cos(&arg)
+}
+
+/// [`rhs`] with the mesh angles of its time given.
+#[inline(always)]
+fn rhs_at<S: LaneMath>(p: &LaneParams, angles: &MeshAngles, y: &[V; 4], on: &V) -> [V; 4] {
+    let (sn, cs) = angles;
     let mut out = [[0.0; LANES]; 4];
     for l in 0..LANES {
         let mut k = [0.0; 2];
@@ -507,7 +524,11 @@ fn trial_impl<S: LaneMath>(p: &LaneParams, inp: &TrialIn, out: &mut TrialOut) {
     let ys = combine::<S, 4>(&inp.y, h, k, [A51, A52, A53, A54]);
     k[4] = rhs::<S>(p, &tc(C5), &ys, &inp.on);
     let ys = combine::<S, 5>(&inp.y, h, k, [A61, A62, A63, A64, A65]);
-    k[5] = rhs::<S>(p, &tc(1.0), &ys, &inp.on);
+    // Stages 6 and 7 are both at t + h: one evaluation of the mesh angles
+    // (the same arguments, so the same bits as two), a sixth of the
+    // trial's `sin_cos` work.
+    let end_angles = mesh_angles::<S>(p, &tc(1.0));
+    k[5] = rhs_at::<S>(p, &end_angles, &ys, &inp.on);
     // b_2 = 0: the fifth-order weights skip k2 (index 1).
     let mut y_new = [[0.0; LANES]; 4];
     for i in 0..4 {
@@ -520,7 +541,7 @@ fn trial_impl<S: LaneMath>(p: &LaneParams, inp: &TrialIn, out: &mut TrialOut) {
             y_new[i][l] = madd::<S>(h[l], acc, inp.y[i][l]);
         }
     }
-    k[6] = rhs::<S>(p, &tc(1.0), &y_new, &inp.on);
+    k[6] = rhs_at::<S>(p, &end_angles, &y_new, &inp.on);
     let mut sum = [0.0; LANES];
     for i in 0..4 {
         for l in 0..LANES {
