@@ -204,9 +204,11 @@ pub fn write_csv_table(
     })
 }
 
-/// Size at which [`write_csv_table`] writes its formatted rows, bytes: 256
-/// KiB, 9 writes for a 50 s recording instead of 245 of BufWriter's 8 KiB.
-const CSV_CHUNK_BYTES: usize = 1 << 18;
+/// Size at which [`write_csv_table`] writes its formatted rows, bytes: 64
+/// KiB, 33 writes for a 50 s recording instead of 245 of BufWriter's 8
+/// KiB (256 KiB, 9 writes, cost 48 more fresh pages, each a page fault,
+/// than the 24 writes it saved: docs/model.md "Speed").
+const CSV_CHUNK_BYTES: usize = 1 << 16;
 
 /// Temporary files are created 0600; a finished output gets the mode an
 /// ordinary `File::create` would give it (0666 less the umask, read here as

@@ -684,19 +684,44 @@ impl Synthesiser {
                 .iter()
                 .map(|s| s.taps().iter().sum::<f64>())
                 .product::<f64>();
-        let mut axes: Vec<Vec<f64>> = vec![vec![0.0; n_out]; self.axes.len()];
-        for (stage, d) in decimated.iter().enumerate() {
-            for (axis, out) in axes.iter_mut().enumerate() {
-                let p = self.projection[axis][stage];
-                out.iter_mut().zip(d).for_each(|(o, d)| *o += p * d);
+        // Each axis is ((0 + p0 d0) + p1 d1) - p0 m0 - p1 m1 (the stages'
+        // projections, then their mean responses), in the order of the
+        // per-axis loops this replaced. The first two axes overwrite
+        // the stages' series in place, sample by sample (both read before
+        // either is written); only further axes get a buffer of their own:
+        // for three axes one allocation instead of three zeroed ones (~100
+        // fewer page faults and one pass less for a 50 s recording).
+        let mean_response: [f64; 2] =
+            std::array::from_fn(|stage| residual[stage] / n_in as f64 * chain_dc_gain);
+        let axis_value = |axis: usize, d0: f64, d1: f64| -> f64 {
+            let [p0, p1] = [self.projection[axis][0], self.projection[axis][1]];
+            (((0.0 + p0 * d0) + p1 * d1) - p0 * mean_response[0]) - p1 * mean_response[1]
+        };
+        let [mut d0, mut d1] = decimated;
+        let n_axes = self.axes.len();
+        let mut further: Vec<Vec<f64>> = (2..n_axes)
+            .map(|axis| {
+                d0.iter()
+                    .zip(&d1)
+                    .map(|(&a, &b)| axis_value(axis, a, b))
+                    .collect()
+            })
+            .collect();
+        let mut axes: Vec<Vec<f64>> = Vec::with_capacity(n_axes);
+        if n_axes >= 2 {
+            for (a, b) in d0.iter_mut().zip(d1.iter_mut()) {
+                let (x, y) = (*a, *b);
+                *a = axis_value(0, x, y);
+                *b = axis_value(1, x, y);
             }
-        }
-        for (stage, r) in residual.iter().enumerate() {
-            let mean_response = r / n_in as f64 * chain_dc_gain;
-            for (axis, out) in axes.iter_mut().enumerate() {
-                let p = self.projection[axis][stage];
-                out.iter_mut().for_each(|o| *o -= p * mean_response);
+            axes.push(d0);
+            axes.push(d1);
+            axes.append(&mut further);
+        } else if n_axes == 1 {
+            for (a, &b) in d0.iter_mut().zip(&d1) {
+                *a = axis_value(0, *a, b);
             }
+            axes.push(d0);
         }
         Ok(self.finish(axes, start_time_s, provenance))
     }
