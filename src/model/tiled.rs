@@ -73,10 +73,14 @@ impl Seg {
         let theta = (t - self.t_start) * self.inv_h;
         let theta1 = 1.0 - theta;
         let r = &self.r;
-        for i in 0..4 {
-            out[i] = r[0][i]
-                + theta * (r[1][i] + theta1 * (r[2][i] + theta * (r[3][i] + theta1 * r[4][i])));
-        }
+        // r0 + theta (r1 + theta1 (r2 + theta (r3 + theta1 r4))) per
+        // component, evaluated row by row (whole rows of four: one vector
+        // operation each with AVX2, where the per-component nesting
+        // compiled to scalar code); the same operations in the same order.
+        let mut acc: [f64; 4] = std::array::from_fn(|i| r[3][i] + theta1 * r[4][i]);
+        acc = std::array::from_fn(|i| r[2][i] + theta * acc[i]);
+        acc = std::array::from_fn(|i| r[1][i] + theta1 * acc[i]);
+        *out = std::array::from_fn(|i| r[0][i] + theta * acc[i]);
     }
 }
 
