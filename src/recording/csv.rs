@@ -1347,21 +1347,21 @@ fn format_short_exact(x: f64, out: &mut [u8; FORMAT_F64_MAX_BYTES]) -> Option<us
         }
     };
     // The digits of `digits`, a point `frac` places from the right, and at
-    // least one digit before it.
+    // least one digit before it: the integer part, then the fraction
+    // padded to `frac` digits, written two digits at a time.
+    let (whole, fraction) = match 10u64.checked_pow(frac as u32) {
+        Some(p) => (digits / p, digits % p),
+        // 10^frac > 2^64 > digits.
+        None => (0, digits),
+    };
     let mut buf = [0u8; 48];
     let mut n = buf.len();
-    let mut v = digits;
-    let mut placed = 0;
-    while v > 0 || placed <= frac {
-        if placed == frac && frac > 0 {
-            n -= 1;
-            buf[n] = b'.';
-        }
+    if frac > 0 {
+        n = digits_right(fraction, frac, &mut buf, n);
         n -= 1;
-        buf[n] = b'0' + (v % 10) as u8;
-        v /= 10;
-        placed += 1;
+        buf[n] = b'.';
     }
+    n = digits_right(whole, 1, &mut buf, n);
     let sign = usize::from(x < 0.0);
     out[0] = b'-';
     let text = &buf[n..];
@@ -1371,6 +1371,46 @@ fn format_short_exact(x: f64, out: &mut [u8; FORMAT_F64_MAX_BYTES]) -> Option<us
     }
     out[sign..len].copy_from_slice(text);
     Some(len)
+}
+
+/// "00" to "99": two decimal digits per table look-up.
+const DIGIT_PAIRS: [u8; 200] = {
+    let mut t = [0u8; 200];
+    let mut i = 0;
+    while i < 100 {
+        t[2 * i] = b'0' + (i / 10) as u8;
+        t[2 * i + 1] = b'0' + (i % 10) as u8;
+        i += 1;
+    }
+    t
+};
+
+/// Writes `v` in decimal, at least `min_digits` digits (zero-padded on the
+/// left), so that it ends just before `buf[end]`; returns where it starts.
+/// Two digits per division (the time column's ~13 digits per cell were a
+/// division loop of ~5 % of `simulate -o`'s instructions).
+fn digits_right(mut v: u64, min_digits: usize, buf: &mut [u8; 48], end: usize) -> usize {
+    let stop = end - min_digits;
+    let mut n = end;
+    while v >= 100 {
+        let r = (v % 100) as usize * 2;
+        v /= 100;
+        n -= 2;
+        buf[n..n + 2].copy_from_slice(&DIGIT_PAIRS[r..r + 2]);
+    }
+    if v >= 10 {
+        let r = v as usize * 2;
+        n -= 2;
+        buf[n..n + 2].copy_from_slice(&DIGIT_PAIRS[r..r + 2]);
+    } else if v > 0 {
+        n -= 1;
+        buf[n] = b'0' + v as u8;
+    }
+    while n > stop {
+        n -= 1;
+        buf[n] = b'0';
+    }
+    n
 }
 
 /// Whether the exact decimal value of finite `x` may have at most 19
@@ -1558,6 +1598,13 @@ mod tests {
             2f64.powi(-17),
             3.0 * 2f64.powi(-17),
         ];
+        // Exact decimals with 20-22 fractional digits (10^frac beyond u64
+        // in `format_short_exact`) and with whole parts of many digits.
+        for k in 0..2_000 {
+            edges.push((2 * k + 43) as f64 * 2f64.powi(-22));
+            edges.push(1.0 + k as f64 * 2f64.powi(-20));
+            edges.push(-(123_456_789.0 + k as f64 * 2f64.powi(-9)));
+        }
         for k in 0..30_000 {
             edges.push(k as f64 / 512.0);
             edges.push(-(k as f64) / 4096.0);
