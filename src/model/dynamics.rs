@@ -613,6 +613,78 @@ impl GearModel {
         self.forces_with_stiffness(&k, y)
     }
 
+    /// [`GearModel::mesh_forces_from_angles_pulse_n`] for a block of
+    /// samples into `f12[j]`, `f34[j]` (N), from `angles[j]`,
+    /// `pulse_on[j]` and `ys[j]` (all slices at least `f12.len()` long):
+    /// the same operations per sample, with the coefficients loaded once
+    /// and, for the first-harmonic stiffness, the pulse and the dead zone
+    /// as selects instead of branches (the per-sample call was ~48
+    /// instructions a sample of a recording).
+    #[inline]
+    pub fn mesh_forces_block_n(
+        &self,
+        angles: &[[(f64, f64); 2]],
+        pulse_on: &[bool],
+        ys: &[[f64; 4]],
+        f12: &mut [f64],
+        f34: &mut [f64],
+    ) {
+        let n = f12.len().min(f34.len());
+        let (angles, pulse_on, ys) = (&angles[..n], &pulse_on[..n], &ys[..n]);
+        if !(self.rect_weights[0].is_empty() && self.rect_weights[1].is_empty()) {
+            for j in 0..n {
+                [f12[j], f34[j]] =
+                    self.mesh_forces_from_angles_pulse_n(&angles[j], pulse_on[j], &ys[j]);
+            }
+            return;
+        }
+        let [s1, s2] = &self.params.stages;
+        let (mean, variation) = (
+            [s1.mean_stiffness_n_per_m, s2.mean_stiffness_n_per_m],
+            [s1.stiffness_variation, s2.stiffness_variation],
+        );
+        let (backlash, damping) = (
+            [s1.half_backlash_m, s2.half_backlash_m],
+            [s1.damping_n_s_per_m, s2.damping_n_s_per_m],
+        );
+        let [[ks0, kc0], [ks1, kc1]] = self.stiffness_phase_sc;
+        // k - 0 is k exactly, so the healthy stage's "drop" of 0 while the
+        // pulse is on leaves its stiffness's bits alone.
+        let drop = match &self.active_fault {
+            Some(f) => std::array::from_fn(|s| {
+                if s == f.stage {
+                    f.stiffness_drop_n_per_m
+                } else {
+                    0.0
+                }
+            }),
+            None => [0.0; 2],
+        };
+        let select_dead_zone = |x: f64, b: f64| {
+            let (above, below) = (x - b, x + b);
+            if x > b {
+                above
+            } else if x < -b {
+                below
+            } else {
+                0.0
+            }
+        };
+        for j in 0..n {
+            let [(sn0, cs0), (sn1, cs1)] = angles[j];
+            let y = &ys[j];
+            let k0 = mean[0] * (1.0 + variation[0] * (sn0 * kc0 + cs0 * ks0));
+            let k1 = mean[1] * (1.0 + variation[1] * (sn1 * kc1 + cs1 * ks1));
+            let (k0, k1) = if pulse_on[j] {
+                (k0 - drop[0], k1 - drop[1])
+            } else {
+                (k0, k1)
+            };
+            f12[j] = k0 * select_dead_zone(y[0], backlash[0]) + damping[0] * y[1];
+            f34[j] = k1 * select_dead_zone(y[2], backlash[1]) + damping[1] * y[3];
+        }
+    }
+
     /// Dynamic mesh forces [F12, F34] = k(t) f(x, b) + c dx/dt, N.
     #[inline]
     pub fn mesh_forces_n(&self, t: f64, y: &[f64; 4]) -> [f64; 2] {
@@ -1020,6 +1092,48 @@ mod tests {
                     (fd - jac[i][j]).abs() <= 1e-6 * jac[i][j].abs().max(1.0),
                     "{i}{j}"
                 );
+            }
+        }
+    }
+
+    /// The block evaluation of the mesh forces equals the per-sample one
+    /// bit for bit: healthy, faulty on either stage with the pulse on and
+    /// off, the rectangular-wave stiffness, states in contact on either
+    /// side and inside the clearance.
+    #[test]
+    fn mesh_forces_block_equals_per_sample_bit_for_bit() {
+        let rect = model(None)
+            .with_stiffness_shape(StiffnessShape::RectangularWave { harmonics: 8 })
+            .unwrap();
+        let models = [
+            model(None),
+            model(Some(ToothFault::new(1, 0.4))),
+            model(Some(ToothFault::new(4, 0.3))),
+            rect,
+        ];
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        for m in &models {
+            let b = [0, 1].map(|s| m.params().stages[s].half_backlash_m);
+            let n = 300;
+            let angles: Vec<[(f64, f64); 2]> = (0..n)
+                .map(|j| m.mesh_angle_sin_cos(j as f64 * 1.3e-3))
+                .collect();
+            let on: Vec<bool> = (0..n).map(|j| j % 3 == 0).collect();
+            let ys: Vec<[f64; 4]> = (0..n)
+                .map(|_| [6.0 * b[0] * next(), next(), 6.0 * b[1] * next(), next()])
+                .collect();
+            let (mut f12, mut f34) = (vec![0.0; n], vec![0.0; n]);
+            m.mesh_forces_block_n(&angles, &on, &ys, &mut f12, &mut f34);
+            for j in 0..n {
+                let [u, v] = m.mesh_forces_from_angles_pulse_n(&angles[j], on[j], &ys[j]);
+                assert_eq!(u.to_bits(), f12[j].to_bits(), "F12 at {j}");
+                assert_eq!(v.to_bits(), f34[j].to_bits(), "F34 at {j}");
             }
         }
     }

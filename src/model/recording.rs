@@ -507,11 +507,13 @@ impl ForceSampler<'_> {
                 }
                 on[j] = pulse_on;
             }
-            for j in 0..n {
-                let [u, v] = model.mesh_forces_from_angles_pulse_n(&angles[j], on[j], &ys[j]);
-                f12[c0 + j] = u;
-                f34[c0 + j] = v;
-            }
+            model.mesh_forces_block_n(
+                &angles[..n],
+                &on[..n],
+                &ys[..n],
+                &mut f12[c0..c0 + n],
+                &mut f34[c0..c0 + n],
+            );
             while let Some(e) = self.edges.get_mut(self.next_edge) {
                 if e.sample >= first + c0 + n {
                     break;
