@@ -404,8 +404,9 @@ fn median_k(k_per_c: &[(f64, f64)]) -> f64 {
 ///   autocorrelation, `sum_k |Z_k|^2 cos(2 pi k n / L)`, enters `M(n)`, and
 ///   that is the real part of the forward transform of the real `|Z_k|^2`
 ///   (half a complex transform);
-/// - the translation variables' angles and the oscillatory term's
-///   `cos(n c)` by the ensemble's polynomial `sin_cos`, eight at a time.
+/// - the translation variables' angles by angle addition from the
+///   ensemble's polynomial `sin_cos` ([`translation_variables_poly`]), the
+///   oscillatory term's `cos(n c)` by the polynomial, eight at a time.
 ///
 /// The two FFTs per `c` were ~10 % of a one-core sweep's profile, the
 /// glibc `cos` of the oscillatory term ~1 % (docs/model.md "Speed").
@@ -486,20 +487,38 @@ fn translation_variables(phi: &[f64], c: f64, z: &mut [Complex<f64>]) {
     }
 }
 
-/// [`translation_variables`] with the vectorised polynomial `sin_cos`,
-/// eight angles at a time (the sums stay sequential, in the same order).
+/// [`translation_variables`] in the sweeps' arithmetic: the angles
+/// `(base + k) c` by angle addition from the vectorised polynomial
+/// `sin_cos` of the chunk bases `base = 0, 8, 16, ...` (eight at a time)
+/// and of `k c`, `k = 1..=8` (once per `c`), one complex product per term
+/// instead of a polynomial per angle (the polynomial `sin_cos` per angle
+/// was ~5 % of a one-core sweep's instructions); ~2 ulp per term, no
+/// accumulation along the series. The sums stay sequential, in the same
+/// order.
 fn translation_variables_poly(phi: &[f64], c: f64, z: &mut [Complex<f64>]) {
     use super::ensemble::{LaneMath, PolyMath};
     const CHUNK: usize = 8;
+    let step: [f64; CHUNK] = std::array::from_fn(|k| (k + 1) as f64 * c);
+    let (s_step, c_step) = PolyMath::sin_cos(&step);
+    let chunks = phi.len().div_ceil(CHUNK);
     let mut acc = Complex::new(0.0, 0.0);
-    for (chunk, (phis, zs)) in phi.chunks(CHUNK).zip(z.chunks_mut(CHUNK)).enumerate() {
-        let base = chunk * CHUNK;
-        let angles: [f64; CHUNK] = std::array::from_fn(|i| (base + i + 1) as f64 * c);
-        let (s, co) = PolyMath::sin_cos(&angles);
-        for (i, (&x, zj)) in phis.iter().zip(zs.iter_mut()).enumerate() {
-            acc += Complex::new(x * co[i], x * s[i]);
-            *zj = acc;
+    let mut chunk = 0;
+    while chunk < chunks {
+        let group = (chunks - chunk).min(CHUNK);
+        let bases: [f64; CHUNK] = std::array::from_fn(|g| ((chunk + g) * CHUNK) as f64 * c);
+        let (s_base, c_base) = PolyMath::sin_cos(&bases);
+        for g in 0..group {
+            let start = (chunk + g) * CHUNK;
+            let end = (start + CHUNK).min(phi.len());
+            let (sb, cb) = (s_base[g], c_base[g]);
+            for (k, (&x, zj)) in phi[start..end].iter().zip(&mut z[start..end]).enumerate() {
+                let sn = sb * c_step[k] + cb * s_step[k];
+                let cs = cb * c_step[k] - sb * s_step[k];
+                acc += Complex::new(x * cs, x * sn);
+                *zj = acc;
+            }
         }
+        chunk += group;
     }
 }
 
