@@ -68,7 +68,10 @@ impl StreamFir {
         for (q, b) in self.buffers.iter_mut().enumerate() {
             let skip = (q + f - first_phase) % f;
             if skip < x.len() {
-                b.extend(x[skip..].iter().step_by(f));
+                // Every f-th sample from `skip` on: the first of each chunk
+                // of f (an exact-length iterator, so `extend` writes without
+                // a capacity check per sample, unlike `step_by`'s).
+                b.extend(x[skip..].chunks(f).map(|c| c[0]));
             }
         }
         self.seen += x.len();
