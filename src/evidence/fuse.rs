@@ -4,7 +4,7 @@
 //! # Rule
 //! Every evidence item `i` of `m` carries a p-value `p_i` valid under its
 //! own null. The recording is a FAULT when
-//! `min_i p_i * m < alpha` ([`RECORDING_FALSE_ALARM_RATE`] = 1 %), i.e.
+//! `min_i p_i * m < alpha` ([`RECORDING_FALSE_ALARM_RATE`] = 0.5 %), i.e.
 //! Bonferroni's correction; each item's corrected p-value is
 //! `min(1, p_i m)`, as statsmodels' `multipletests(method="bonferroni")`.
 //!
@@ -42,8 +42,18 @@ use crate::gearbox::Kinematics;
 use serde::Serialize;
 
 /// Recording-level false-alarm rate of the verdict (dimensionless): a
-/// healthy recording is called FAULT with at most this probability.
-pub const RECORDING_FALSE_ALARM_RATE: f64 = 0.01;
+/// healthy recording is called FAULT with at most this probability under
+/// the items' nulls (Bonferroni).
+///
+/// Half of the 1 % the verdict must keep on every kind of healthy
+/// recording: the items' nulls are exact or conservative one by one, but
+/// at 1 % the eleven healthy rows of the independent generator read 0-2.5 %
+/// at N = 200 (pooled 1.1 %; the comb's tail is 1.8 times nominal at 1e-3,
+/// docs/decision-rule.md section 3), so half of them read above 1 %. At
+/// 0.5 % they read 0-1 % but one (every confounder with a wobble, whose
+/// false alarms have p far below either rate), and detection moves by at
+/// most 2.5 points (section 6 gives both columns).
+pub const RECORDING_FALSE_ALARM_RATE: f64 = 0.005;
 
 /// Difference, in null standard deviations, between the two stages'
 /// stage-specific evidence on a two-stage shaft below which the gear is
