@@ -60,7 +60,8 @@
 //! half-spacing band holds only 54-57 % of their power. The p-value
 //! comes from the matched filter of such a pulse instead: every free order
 //! within a whole spacing (`|d| < Z`, so an order between two harmonics
-//! enters both bands), weighted by the Hann pulse's spectrum
+//! enters both bands; across the other gears' harmonics too, whose
+//! carriers are known lines and not free), weighted by the Hann pulse's spectrum
 //! ([`one_tooth_pulse_weight`], 90-91 % of the power), on a grid of
 //! `G = next_pow2(2Z + 1)` angles. A shared order correlates the
 //! coefficients at `d` and `d - Z`, so the null variance at angle `t` is
