@@ -1087,7 +1087,9 @@ fn rates_table() {
 /// p < 1e-3:
 /// `GF_EXPLAIN=pink cargo test --release --test suite -- --ignored detection_rates::explain --nocapture`
 /// (`GF_EXPLAIN` one of clean, knocks, bearing, mains, drift, pink, ecc,
-/// wobble, all: every confounder and a wobble).
+/// wobble, all: every confounder and a wobble), or a healthy row of the
+/// rates table on its own seeds:
+/// `GF_ROW='healthy all confounders + wobble' GF_RATES_N=200 cargo test ...`.
 #[test]
 #[ignore = "diagnostic: explains false alarms"]
 fn explain_false_alarms() {
@@ -1109,20 +1111,23 @@ fn explain_false_alarms() {
         _ => (11, only(|c| c.eccentricity = true)),
     };
     let gb = gearbox();
-    let row = healthy_row(&which, c, speed, true);
-    let base = FAST_SEED + check * ROW_SEED_STRIDE;
-    for seed in base..base + FAST_N_HEALTHY {
+    // `GF_ROW`: a row of the rates table instead, over its first
+    // `GF_RATES_N` recordings (the table's seeds).
+    let (row, base, count) = match std::env::var("GF_ROW") {
+        Ok(name) => {
+            let (row, base) = named_row(&name);
+            (row, base, rates_n(200))
+        }
+        Err(_) => (
+            healthy_row(&which, c, speed, true),
+            FAST_SEED + check * ROW_SEED_STRIDE,
+            FAST_N_HEALTHY,
+        ),
+    };
+    for seed in base..base + count {
         let options = row_options(&row, seed);
         let g = generate(&gb, &options, seed);
-        let d = diagnose(
-            &g.recording,
-            &gb,
-            &DiagnoseOptions {
-                input_speed_rpm: Some(g.truth.mean_speed_rpm),
-                ..DiagnoseOptions::default()
-            },
-        )
-        .unwrap();
+        let d = diagnose_row(&gb, &row, &g).unwrap();
         for e in d.diagnostic_evidence.iter().filter(|e| e.p_value < 1e-3) {
             println!(
                 "   reported only, seed {seed}: {:?} {} {} gear {:?}: x={:.2} p={:.2e}",
