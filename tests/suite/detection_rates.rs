@@ -1153,10 +1153,29 @@ fn explain_false_alarms() {
                     }
                 }
             }
+            // The input rate's strongest fluctuation (a wobble's rate).
+            let rate = &g.truth.input_rate_hz;
+            let fs = g.recording.sample_rate_hz;
+            let mean = rate.iter().sum::<f64>() / rate.len() as f64;
+            let fluctuation_hz = (1..400)
+                .map(|k| k as f64 * 0.005)
+                .map(|f| {
+                    let c =
+                        rate.iter()
+                            .enumerate()
+                            .fold(Complex64::new(0.0, 0.0), |acc, (i, r)| {
+                                acc + (r - mean)
+                                    * Complex64::from_polar(1.0, -TAU * f * i as f64 / fs)
+                            });
+                    (f, c.norm())
+                })
+                .fold((0.0, 0.0), |a, b| if b.1 > a.1 { b } else { a });
             println!(
-                "   speed {:.3} r/min, input shaft {:.4} Hz",
+                "   speed {:.3} r/min, input shaft {:.4} Hz, bearing order {:.3}, strongest speed fluctuation {:.3} Hz",
                 g.truth.mean_speed_rpm,
-                g.truth.mean_speed_rpm / 60.0
+                g.truth.mean_speed_rpm / 60.0,
+                g.truth.bearing_order,
+                fluctuation_hz.0
             );
         }
     }
