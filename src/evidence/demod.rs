@@ -225,27 +225,24 @@ pub fn demod_items(
         if harmonics.is_empty() {
             continue;
         }
-        let bands: Vec<usize> = harmonics.iter().map(|h| h.carrier_order).collect();
+        let first_band = harmonics[0].carrier_order;
         let pulse = read_template(spec, &harmonics, z, Template::OneToothPulse, planner);
         let narrow = read_template(spec, &harmonics, z, Template::HalfSpacing, planner);
-        let (Some(pulse), Some(narrow)) = (pulse, narrow) else {
-            continue;
-        };
         let g = pulse.grid;
         let best = (pulse.p_min, pulse.modulation, pulse.angle_index);
         let tests = 2 * g;
         let p = (best.0 * tests as f64).min(1.0);
         let theta_rad = 2.0 * std::f64::consts::PI * best.2 as f64 / g as f64;
-        let (am, pm) = modulation_at(spec, bands[0], z, theta_rad);
+        let (am, pm) = modulation_at(spec, first_band, z, theta_rad);
         let fr = spec.shaft_freq_hz;
         let backing = vec![
             Backing::Band {
-                lo_hz: (bands[0] as f64 - z as f64) * fr,
-                hi_hz: (bands[0] as f64 + z as f64) * fr,
+                lo_hz: (first_band as f64 - z as f64) * fr,
+                hi_hz: (first_band as f64 + z as f64) * fr,
             },
             Backing::Value {
                 name: "mesh harmonics demodulated (count)".into(),
-                value: bands.len() as f64,
+                value: harmonics.len() as f64,
             },
             Backing::Value {
                 name: "shaft angle of the largest excursion, rad".into(),
@@ -369,7 +366,7 @@ fn read_template(
     z: usize,
     template: Template,
     planner: &mut crate::dsp::plans::ComplexPlans,
-) -> Option<TemplateReading> {
+) -> TemplateReading {
     let revs = spec.revolutions;
     let n = revs - 1;
     let g = template.grid(z);
@@ -379,23 +376,32 @@ fn read_template(
     // each baseband order d (index d mod G), summed over axes and
     // harmonics; its inverse transform is the combination at G angles.
     let mut matched = vec![vec![Complex::<f64>::default(); g]; 2 * revs];
+    let mut shape = Vec::new();
     for hm in harmonics {
         let c = hm.carrier_order as isize;
         let orders = template.orders(hm);
+        // The pulse's spectrum at each order's baseband offset (the same
+        // on every axis).
+        if template == Template::OneToothPulse {
+            shape.clear();
+            shape.extend(
+                orders
+                    .iter()
+                    .map(|&k| one_tooth_pulse_weight((k as isize - c) as f64, z as f64)),
+            );
+        }
         for (a, w) in hm.weights.iter().enumerate() {
             let Some((carrier_conj, noise)) = *w else {
                 continue;
             };
-            for &k in orders {
+            for (i, &k) in orders.iter().enumerate() {
                 let d = k as isize - c;
                 // The per-bin matched weight: the carrier's (and for the
                 // pulse the pulse's spectrum's) over the bin's noise; the
                 // half-spacing band keeps McFadden's band-variance scaling.
                 let w_am = match template {
                     Template::HalfSpacing => carrier_conj / (noise * hm.narrow.len() as f64),
-                    Template::OneToothPulse => {
-                        carrier_conj * (one_tooth_pulse_weight(d as f64, z as f64) / noise)
-                    }
+                    Template::OneToothPulse => carrier_conj * (shape[i] / noise),
                 };
                 let w_pm = w_am * hm.harmonic;
                 let idx = d.rem_euclid(g as isize) as usize;
@@ -446,6 +452,16 @@ fn read_template(
         u_max: 0.0,
     };
     let mut local = vec![0.0; g];
+    // e^{2 pi i Z t / G} at every angle: where the whole-spacing null
+    // variance's cross term turns (below).
+    let turns: Vec<Complex<f64>> = match template {
+        Template::HalfSpacing => Vec::new(),
+        Template::OneToothPulse => (0..g)
+            .map(|t| {
+                Complex::from_polar(1.0, 2.0 * std::f64::consts::PI * (z * t) as f64 / g as f64)
+            })
+            .collect(),
+    };
     for (m, &(pooled_var, dof)) in pooled.iter().enumerate() {
         for (t, l) in local.iter_mut().enumerate() {
             *l = (1..revs)
@@ -463,13 +479,8 @@ fn read_template(
             Template::OneToothPulse => {
                 local
                     .iter()
-                    .enumerate()
-                    .map(|(t, l)| {
-                        l * Complex::from_polar(
-                            1.0,
-                            -2.0 * std::f64::consts::PI * (z * t) as f64 / g as f64,
-                        )
-                    })
+                    .zip(&turns)
+                    .map(|(l, turn)| l * turn.conj())
                     .sum::<Complex<f64>>()
                     / g as f64
             }
@@ -478,9 +489,10 @@ fn read_template(
         // p-value is monotone in u (one F distribution per modulation).
         let mut best: Option<(f64, usize)> = None;
         for (t, &l) in local.iter().enumerate() {
-            let turn =
-                Complex::from_polar(1.0, 2.0 * std::f64::consts::PI * (z * t) as f64 / g as f64);
-            let pooled_t = pooled_var + 2.0 * (cross * turn).re;
+            let pooled_t = match turns.get(t) {
+                Some(turn) => pooled_var + 2.0 * (cross * turn).re,
+                None => pooled_var,
+            };
             // The larger of the angle's own surrogate power and the pooled
             // one (conservative: module docs).
             let den = l.max(pooled_t);
@@ -508,7 +520,7 @@ fn read_template(
         }
         reading.u_max = reading.u_max.max(u);
     }
-    Some(reading)
+    reading
 }
 
 /// True when order `k` is strictly nearer the harmonic `c` of the gear with

@@ -396,63 +396,7 @@ impl IndicatorEngine {
         let ind = indicators_from_parts(tsa, mesh, &parts, &[])?;
         Ok((ind, parts))
     }
-}
 
-/// The indicators of `tsa` from its decomposition `parts`.
-fn indicators_from_parts(
-    tsa: &Tsa,
-    mesh: &MeshOrders,
-    parts: &TsaComponents,
-    previous_residual_variances: &[f64],
-) -> Result<ConditionIndicators, IndicatorError> {
-    let x = &tsa.waveform;
-    // Relative to the mean square: a constant record comes out of the
-    // spline with round-off ripple only.
-    let tsa_variance =
-        stats::checked_relative_variance(x, rms(x).powi(2), "time-synchronous average")?;
-    let rms_tsa = tsa_variance.sqrt();
-    let mean_tsa = mean(x);
-    let (lo, hi) = x
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| {
-            (lo.min(v), hi.max(v))
-        });
-    let peak = (hi - mean_tsa).max(mean_tsa - lo);
-    let mesh_sum: f64 = parts.mesh_amplitudes.iter().sum();
-    if mesh_sum <= RELATIVE_VARIANCE_FLOOR.sqrt() * rms_tsa {
-        return Err(IndicatorError::ZeroVariance {
-            signal: "mesh-harmonic",
-        });
-    }
-    let d = &parts.difference;
-    let d_variance = stats::checked_relative_variance(d, tsa_variance, "difference")?;
-    let regular_rms = rms(&parts.regular);
-    if regular_rms.powi(2) <= RELATIVE_VARIANCE_FLOOR * tsa_variance {
-        return Err(IndicatorError::ZeroVariance { signal: "regular" });
-    }
-    let residual_variance =
-        stats::checked_relative_variance(&parts.residual, tsa_variance, "residual")?;
-    let na4 = na4(&parts.residual, previous_residual_variances)?;
-    Ok(ConditionIndicators {
-        tsa: tsa.info.clone(),
-        gear_teeth: mesh.gear_teeth,
-        mesh_harmonics: parts.mesh_amplitudes.len() as u32,
-        rms: rms_tsa,
-        peak_to_peak: hi - lo,
-        crest_factor: peak / rms_tsa,
-        kurtosis: central_moment(x, 4) / tsa_variance.powi(2),
-        fm0: (hi - lo) / mesh_sum,
-        fm4: central_moment(d, 4) / d_variance.powi(2),
-        na4,
-        na4_records: previous_residual_variances.len() + 1,
-        m6a: central_moment(d, 6) / d_variance.powi(3),
-        m8a: central_moment(d, 8) / d_variance.powi(4),
-        energy_ratio: rms(d) / regular_rms,
-        residual_variance,
-    })
-}
-
-impl IndicatorEngine {
     /// Classifies the orders `0..=m/2`; returns the number of mesh
     /// harmonics of the gear of interest.
     fn classify(
@@ -510,6 +454,60 @@ impl IndicatorEngine {
         }
         Ok(harmonics_of_interest)
     }
+}
+
+/// The indicators of `tsa` from its decomposition `parts`.
+fn indicators_from_parts(
+    tsa: &Tsa,
+    mesh: &MeshOrders,
+    parts: &TsaComponents,
+    previous_residual_variances: &[f64],
+) -> Result<ConditionIndicators, IndicatorError> {
+    let x = &tsa.waveform;
+    // Relative to the mean square: a constant record comes out of the
+    // spline with round-off ripple only.
+    let tsa_variance =
+        stats::checked_relative_variance(x, rms(x).powi(2), "time-synchronous average")?;
+    let rms_tsa = tsa_variance.sqrt();
+    let mean_tsa = mean(x);
+    let (lo, hi) = x
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| {
+            (lo.min(v), hi.max(v))
+        });
+    let peak = (hi - mean_tsa).max(mean_tsa - lo);
+    let mesh_sum: f64 = parts.mesh_amplitudes.iter().sum();
+    if mesh_sum <= RELATIVE_VARIANCE_FLOOR.sqrt() * rms_tsa {
+        return Err(IndicatorError::ZeroVariance {
+            signal: "mesh-harmonic",
+        });
+    }
+    let d = &parts.difference;
+    let d_variance = stats::checked_relative_variance(d, tsa_variance, "difference")?;
+    let regular_rms = rms(&parts.regular);
+    if regular_rms.powi(2) <= RELATIVE_VARIANCE_FLOOR * tsa_variance {
+        return Err(IndicatorError::ZeroVariance { signal: "regular" });
+    }
+    let residual_variance =
+        stats::checked_relative_variance(&parts.residual, tsa_variance, "residual")?;
+    let na4 = na4(&parts.residual, previous_residual_variances)?;
+    Ok(ConditionIndicators {
+        tsa: tsa.info.clone(),
+        gear_teeth: mesh.gear_teeth,
+        mesh_harmonics: parts.mesh_amplitudes.len() as u32,
+        rms: rms_tsa,
+        peak_to_peak: hi - lo,
+        crest_factor: peak / rms_tsa,
+        kurtosis: central_moment(x, 4) / tsa_variance.powi(2),
+        fm0: (hi - lo) / mesh_sum,
+        fm4: central_moment(d, 4) / d_variance.powi(2),
+        na4,
+        na4_records: previous_residual_variances.len() + 1,
+        m6a: central_moment(d, 6) / d_variance.powi(3),
+        m8a: central_moment(d, 8) / d_variance.powi(4),
+        energy_ratio: rms(d) / regular_rms,
+        residual_variance,
+    })
 }
 
 /// NA4 of a residual signal (dimensionless) with the run-ensemble
