@@ -177,14 +177,16 @@ pub fn write_csv_table(
         // to the file). Each cell is formatted straight into the chunk at
         // a cursor, with room for the longest cell and its separator.
         const CELL: usize = crate::recording::csv::FORMAT_F64_MAX_BYTES;
-        let mut chunk = vec![0u8; CSV_CHUNK_BYTES + CELL + 1];
+        // Room checked before each cell: its separator, the cell and the
+        // row's newline (2 bytes besides the cell).
+        let mut chunk = vec![0u8; CSV_CHUNK_BYTES + CELL + 2];
         let mut pos = 0;
         for k in 0..rows {
             for (j, x) in std::iter::once(index(k))
                 .chain(columns.iter().map(|c| c[k]))
                 .enumerate()
             {
-                if pos + CELL + 1 > chunk.len() {
+                if pos + CELL + 2 > chunk.len() {
                     w.write_all(&chunk[..pos])?;
                     pos = 0;
                 }
