@@ -69,15 +69,33 @@
 //! pooled mean as above and `B` the Fourier coefficient at `Z` of the
 //! surrogates' per-angle powers; the degrees of freedom take the shared
 //! orders' covariance at its Cauchy-Schwarz bound (conservative). The
-//! half-spacing reading is kept beside it (same harmonics, same weights'
-//! carriers and noise) for naming.
+//! half-spacing band still chooses the harmonics read and their noise.
 //!
-//! Naming the stage: the modulation is real (or imaginary) only against its
-//! own mesh's carrier; read in the other stage's bands, the same sidebands
-//! project with an unrelated phase and lose half their power on average.
-//! The item's excess (`excess_sd`) is the half-spacing reading's largest
-//! statistic (docs/decision-rule.md section 4 compares the two readings
-//! as namers).
+//! # Naming the stage: the joint pulse fit
+//! The one-tooth pulse's sidebands reach two spacings either side of every
+//! harmonic, so on a shaft with gears in two stages (the bench's
+//! intermediate shaft: harmonics every 60 and every 45 orders) one gear's
+//! sidebands fill the other stage's bands too, and read there against the
+//! other carriers they keep, on average, half their power (all of it when
+//! one harmonic pair dominates and the phases happen to align): each
+//! stage's own matched reading is no fair namer. The stages are instead
+//! fitted together ([`stage_pulse_fit`]): at the peak's angle `theta`, the
+//! synchronous bins of every free order are modelled, by weighted least
+//! squares (weights the surrogates' per-bin noise), as the sum over the
+//! stages of `(alpha_s + i h beta_s) C_ah W_s(d) e^{-i d theta}` over each
+//! stage's read harmonics within `|d| < 2Z_s` (an amplitude pulse
+//! `alpha_s` and a phase pulse `beta_s`, `W_s` the one-tooth Hann pulse's
+//! spectrum). Orders whose nearest carrier is not read by one stage alone
+//! (a carrier both stages share, one too weak to demodulate) are left out.
+//! One stage's sidebands are then explained by its own pattern and not
+//! counted again in the other's. The item's excess (`excess_sd`) is its
+//! stage's pair of coefficients in null sd, the Mahalanobis norm
+//! `sqrt(c^T Cov^-1 c)` given the other stages (`Cov = A^-1 / 2` for the
+//! normal matrix `A`; under no modulation of that stage `c^T Cov^-1 c` is
+//! chi-square with 2 degrees of freedom); of the items' peak angles, the
+//! one the fit explains most is used. A shaft with one stage gets the same
+//! fit with one stage. docs/decision-rule.md section 4 gives the naming
+//! rule and its measured rates.
 
 use super::tsa::{
     item_from_p, order_spectra_from, OrderOptions, OrderSpectra, Upsampled, MIN_REVOLUTIONS,
@@ -159,6 +177,9 @@ pub fn demod_items(
     let gain = (spec.revolutions * spec.points_per_revolution) as f64
         * (1.0 - 0.5 * super::tsa::TUKEY_FRACTION);
     let revs = spec.revolutions;
+    // Per item: its stage's harmonics and the angle of its peak, for the
+    // joint fit that names the stage (below).
+    let mut stages: Vec<StageReading> = Vec::new();
     for &(gear, teeth, stage) in &on_shaft {
         let z = teeth as usize;
         // The harmonics read (their carriers present, their half-spacing
@@ -217,7 +238,6 @@ pub fn demod_items(
             harmonics.push(Harmonic {
                 carrier_order: c,
                 harmonic: hf,
-                narrow,
                 wide,
                 weights,
             });
@@ -226,8 +246,7 @@ pub fn demod_items(
             continue;
         }
         let first_band = harmonics[0].carrier_order;
-        let pulse = read_template(spec, &harmonics, z, Template::OneToothPulse, planner);
-        let narrow = read_template(spec, &harmonics, z, Template::HalfSpacing, planner);
+        let pulse = read_template(spec, &harmonics, z, planner);
         let g = pulse.grid;
         let best = (pulse.p_min, pulse.modulation, pulse.angle_index);
         let tests = 2 * g;
@@ -265,7 +284,7 @@ pub fn demod_items(
                 value: tests as f64,
             },
         ];
-        let mut item = item_from_p(
+        let item = item_from_p(
             EvidenceKind::Demodulation,
             &spec.shaft,
             Some(stage),
@@ -274,59 +293,218 @@ pub fn demod_items(
             p,
             backing,
         );
-        // The excess is the matched modulation's amplitude at its peak in
-        // null sd (`sqrt(u)`, u ~ F(1, nu) ~ chi-square(1)), not the normal
-        // quantile of p: that saturates where p underflows (about 37 sd),
-        // so every strong fault tied the two stages of a shared shaft,
-        // whose naming compares these excesses (`fuse`).
-        item.excess_sd = narrow.u_max.sqrt();
         out.push(item);
+        stages.push(StageReading {
+            teeth: z,
+            harmonics,
+            peak_angle_rad: theta_rad,
+        });
+    }
+    // The excess is the stage's pulse in the joint fit of every stage of
+    // the shaft, in null sd (module docs), at the item's peak angle that
+    // the fit explains best; not the normal quantile of p, which saturates
+    // where p underflows (about 37 sd), so that every strong fault tied the
+    // two stages of a shared shaft, whose naming compares these excesses
+    // (`fuse`).
+    let excess = stages
+        .iter()
+        .map(|st| stage_pulse_fit(spec, &stages, st.peak_angle_rad, top))
+        .max_by(|a, b| a.explained.total_cmp(&b.explained));
+    if let Some(fit) = excess {
+        for (item, chi2) in out.iter_mut().zip(&fit.per_stage_chi2) {
+            item.excess_sd = chi2.max(0.0).sqrt();
+        }
     }
     out
 }
 
+/// One stage read on a shaft: the teeth of its gear there, the harmonics
+/// read and the shaft angle of its matched template's peak, rad.
+struct StageReading {
+    teeth: usize,
+    harmonics: Vec<Harmonic>,
+    peak_angle_rad: f64,
+}
+
+/// What [`stage_pulse_fit`] found.
+struct StageFit {
+    /// Per stage, `c^T Cov^-1 c` of its two pulse coefficients given the
+    /// other stages': chi-square with 2 degrees of freedom when the stage
+    /// is unmodulated (Gaussian noise).
+    per_stage_chi2: Vec<f64>,
+    /// The fit's explained chi-square, `b^T A^-1 b` (twice the
+    /// log-likelihood gain).
+    explained: f64,
+}
+
+/// Half-width, in orders, of the neighbourhood whose surrogate power
+/// estimates a bin's noise in [`stage_pulse_fit`]: 17 orders of `R - 1`
+/// offsets each (136 or more values at the 9 revolutions of the bench's
+/// output shaft), a 10 % standard error of the weight.
+const FIT_NOISE_HALF_WIDTH_ORDERS: usize = 8;
+
+/// Joint weighted least squares, at shaft angle `theta_rad`, of a one-tooth
+/// amplitude pulse and a one-tooth phase pulse of every stage of `stages`
+/// (module docs, "Naming the stage") to the synchronous bins of the free
+/// orders whose nearest carrier is a read harmonic of one stage alone.
+fn stage_pulse_fit(
+    spec: &OrderSpectra,
+    stages: &[StageReading],
+    theta_rad: f64,
+    top: f64,
+) -> StageFit {
+    use nalgebra::{DMatrix, DVector};
+    let axes = spec.bins.len();
+    let revs = spec.revolutions;
+    let max_order = spec.max_order();
+    let ns = stages.len();
+    let np = 2 * ns;
+    let none = StageFit {
+        per_stage_chi2: vec![0.0; ns],
+        explained: 0.0,
+    };
+    // Every carrier order of every stage (read or not), for each order's
+    // nearest: sidebands near an unread carrier (a coincident one, whose
+    // line is both stages', or one too weak to demodulate) are nobody's,
+    // and so are the first two orders beside any carrier.
+    let carriers: Vec<(usize, bool)> = stages
+        .iter()
+        .flat_map(|st| {
+            (1..=max_order / st.teeth + 1).map(move |h| {
+                let c = h * st.teeth;
+                (c, st.harmonics.iter().any(|hm| hm.carrier_order == c))
+            })
+        })
+        .collect();
+    let owned = |k: usize| -> bool {
+        let dmin = carriers.iter().map(|&(c, _)| c.abs_diff(k)).min();
+        // The first and second orders of any carrier are eccentricity's.
+        let Some(dmin) = dmin.filter(|&d| d >= MIN_SIDEBAND_ORDER) else {
+            return false;
+        };
+        let mut nearest = carriers.iter().filter(|&&(c, _)| c.abs_diff(k) == dmin);
+        let Some(&(first, read)) = nearest.next() else {
+            return false;
+        };
+        read && nearest.all(|&(c, r)| c == first && r) && {
+            // A carrier two stages share (`c == first` twice) is not read.
+            carriers.iter().filter(|&&(c, _)| c == first).count() == 1
+        }
+    };
+    // Per axis, cumulative surrogate power and count over the free orders.
+    let prefix: Vec<Vec<(f64, usize)>> = (0..axes)
+        .map(|a| {
+            let mut acc = vec![(0.0, 0usize); max_order + 2];
+            for k in 0..=max_order {
+                let (mut p, mut n) = acc[k];
+                if spec.free[k] {
+                    p += (1..revs).map(|j| spec.bin(a, k, j).norm_sqr()).sum::<f64>();
+                    n += revs - 1;
+                }
+                acc[k + 1] = (p, n);
+            }
+            acc
+        })
+        .collect();
+    let mut a_mat = DMatrix::<f64>::zeros(np, np);
+    let mut b_vec = DVector::<f64>::zeros(np);
+    let mut pattern = vec![Complex::<f64>::default(); np];
+    for k in MIN_SIDEBAND_ORDER..=max_order {
+        if (k as f64) >= top || !spec.free[k] || !owned(k) {
+            continue;
+        }
+        let lo = k.saturating_sub(FIT_NOISE_HALF_WIDTH_ORDERS);
+        let hi = (k + FIT_NOISE_HALF_WIDTH_ORDERS).min(max_order);
+        for (a, pre) in prefix.iter().enumerate() {
+            let (power, count) = (pre[hi + 1].0 - pre[lo].0, pre[hi + 1].1 - pre[lo].1);
+            if count == 0 || power <= 0.0 {
+                continue;
+            }
+            let noise = power / count as f64;
+            // Each stage's amplitude and phase pulses at order k: the
+            // carrier of every read harmonic within two spacings times the
+            // pulse's sideband `W(d) e^{-i d theta}` (times `i h` for the
+            // phase).
+            pattern.iter_mut().for_each(|v| *v = Complex::default());
+            let mut any = false;
+            for (s, st) in stages.iter().enumerate() {
+                for hm in &st.harmonics {
+                    let d = k as isize - hm.carrier_order as isize;
+                    let ad = d.unsigned_abs();
+                    if ad < MIN_SIDEBAND_ORDER || ad >= 2 * st.teeth {
+                        continue;
+                    }
+                    let Some((carrier_conj, _)) = hm.weights[a] else {
+                        continue;
+                    };
+                    let w = one_tooth_pulse_weight(d as f64, st.teeth as f64);
+                    let term =
+                        carrier_conj.conj() * Complex::from_polar(w, -(d as f64) * theta_rad);
+                    pattern[2 * s] += term;
+                    pattern[2 * s + 1] += term * Complex::new(0.0, hm.harmonic);
+                    any = true;
+                }
+            }
+            if !any {
+                continue;
+            }
+            let x = spec.bin(a, k, 0);
+            for i in 0..np {
+                let pi = pattern[i].conj() / noise;
+                b_vec[i] += (pi * x).re;
+                for j in i..np {
+                    a_mat[(i, j)] += (pi * pattern[j]).re;
+                }
+            }
+        }
+    }
+    for i in 0..np {
+        for j in 0..i {
+            a_mat[(i, j)] = a_mat[(j, i)];
+        }
+    }
+    // Stages with no pattern left (every band masked) drop out of the fit.
+    let live: Vec<usize> = (0..ns)
+        .filter(|&s| a_mat[(2 * s, 2 * s)] > 0.0 && a_mat[(2 * s + 1, 2 * s + 1)] > 0.0)
+        .collect();
+    if live.is_empty() {
+        return none;
+    }
+    let idx: Vec<usize> = live.iter().flat_map(|&s| [2 * s, 2 * s + 1]).collect();
+    let a_live = a_mat.select_rows(&idx).select_columns(&idx);
+    let b_live = b_vec.select_rows(&idx);
+    let Some(chol) = a_live.cholesky() else {
+        return none;
+    };
+    let coef = chol.solve(&b_live);
+    let explained = b_live.dot(&coef);
+    // Var(b) = A / 2 (the real part of a circular variable holds half its
+    // power), so Cov(coef) = A^-1 / 2 and a stage's chi-square is
+    // `c^T (A^-1_ss / 2)^-1 c`.
+    let inv = chol.inverse();
+    let mut per_stage_chi2 = vec![0.0; ns];
+    for (i, &s) in live.iter().enumerate() {
+        let cov = inv.view((2 * i, 2 * i), (2, 2)).into_owned() * 0.5;
+        let c = coef.rows(2 * i, 2).into_owned();
+        if let Some(prec) = cov.try_inverse() {
+            per_stage_chi2[s] = (c.transpose() * prec * &c)[(0, 0)];
+        }
+    }
+    StageFit {
+        per_stage_chi2,
+        explained,
+    }
+}
+
 /// One mesh harmonic read on a shaft: its carrier order `hZ`, the free
-/// orders of its half-spacing and whole-spacing bands, and per axis the
+/// orders of its whole-spacing band, and per axis the
 /// conjugate carrier (scaled as the band's bins) and the per-bin noise
 /// power, or `None` where the carrier is too weak to demodulate.
 struct Harmonic {
     carrier_order: usize,
     harmonic: f64,
-    narrow: Vec<usize>,
     wide: Vec<usize>,
     weights: Vec<Option<(Complex<f64>, f64)>>,
-}
-
-/// How the sidebands of each mesh harmonic are weighted into the matched
-/// combination (module docs).
-#[derive(Debug, Clone, Copy, PartialEq)]
-enum Template {
-    /// McFadden's band: the orders nearer `hZ` than any other harmonic
-    /// (`|d| < Z/2`), equally weighted, normalised by the band's variance.
-    HalfSpacing,
-    /// The matched filter of a one-tooth pulse: every order within a
-    /// whole spacing (`|d| < Z`), weighted by the spectrum of a Hann pulse
-    /// one tooth wide; an order between two harmonics enters both.
-    OneToothPulse,
-}
-
-impl Template {
-    /// Angles of the grid: a power of two that holds every baseband order
-    /// of the band without aliasing (`2Z + 1` distinct orders for the
-    /// whole spacing, so that `Z` and `-Z` stay apart).
-    fn grid(self, z: usize) -> usize {
-        match self {
-            Template::HalfSpacing => z.next_power_of_two(),
-            Template::OneToothPulse => (2 * z + 1).next_power_of_two(),
-        }
-    }
-
-    fn orders(self, h: &Harmonic) -> &[usize] {
-        match self {
-            Template::HalfSpacing => &h.narrow,
-            Template::OneToothPulse => &h.wide,
-        }
-    }
 }
 
 /// Fourier coefficient at baseband order `d` of a Hann pulse one tooth
@@ -347,7 +525,7 @@ pub fn one_tooth_pulse_weight(d: f64, z: f64) -> f64 {
     px.sin() / px / (1.0 - x * x)
 }
 
-/// What one template read: the smallest per-angle p-value (before the
+/// What the template read: the smallest per-angle p-value (before the
 /// Bonferroni correction) and where, the largest statistic, the grid.
 struct TemplateReading {
     grid: usize,
@@ -358,18 +536,20 @@ struct TemplateReading {
     u_max: f64,
 }
 
-/// The matched combination of `template` at every angle of its grid and
-/// offset, its pooled null and the smallest p-value (module docs).
+/// The one-tooth template's matched combination at every angle of its grid
+/// and offset, its pooled null and the smallest p-value (module docs).
 fn read_template(
     spec: &OrderSpectra,
     harmonics: &[Harmonic],
     z: usize,
-    template: Template,
     planner: &mut crate::dsp::plans::ComplexPlans,
 ) -> TemplateReading {
     let revs = spec.revolutions;
     let n = revs - 1;
-    let g = template.grid(z);
+    // Angles of the grid: a power of two that holds every baseband order of
+    // the whole spacing without aliasing (`2Z + 1` distinct orders, so
+    // that `Z` and `-Z` stay apart).
+    let g = (2 * z + 1).next_power_of_two();
     let ifft = planner.plan_fft_inverse(g);
     let mut scratch = vec![Complex::default(); ifft.get_inplace_scratch_len()];
     // Per (modulation, offset): the matched combination's coefficient at
@@ -379,30 +559,24 @@ fn read_template(
     let mut shape = Vec::new();
     for hm in harmonics {
         let c = hm.carrier_order as isize;
-        let orders = template.orders(hm);
+        let orders = &hm.wide;
         // The pulse's spectrum at each order's baseband offset (the same
         // on every axis).
-        if template == Template::OneToothPulse {
-            shape.clear();
-            shape.extend(
-                orders
-                    .iter()
-                    .map(|&k| one_tooth_pulse_weight((k as isize - c) as f64, z as f64)),
-            );
-        }
+        shape.clear();
+        shape.extend(
+            orders
+                .iter()
+                .map(|&k| one_tooth_pulse_weight((k as isize - c) as f64, z as f64)),
+        );
         for (a, w) in hm.weights.iter().enumerate() {
             let Some((carrier_conj, noise)) = *w else {
                 continue;
             };
             for (i, &k) in orders.iter().enumerate() {
                 let d = k as isize - c;
-                // The per-bin matched weight: the carrier's (and for the
-                // pulse the pulse's spectrum's) over the bin's noise; the
-                // half-spacing band keeps McFadden's band-variance scaling.
-                let w_am = match template {
-                    Template::HalfSpacing => carrier_conj / (noise * hm.narrow.len() as f64),
-                    Template::OneToothPulse => carrier_conj * (shape[i] / noise),
-                };
+                // The per-bin matched weight: the carrier and the pulse's
+                // spectrum over the bin's noise.
+                let w_am = carrier_conj * (shape[i] / noise);
                 let w_pm = w_am * hm.harmonic;
                 let idx = d.rem_euclid(g as isize) as usize;
                 for j in 0..revs {
@@ -429,10 +603,8 @@ fn read_template(
         }
         let total: f64 = per_order.iter().sum();
         let mut squares: f64 = per_order.iter().map(|s| s * s).sum();
-        if template == Template::OneToothPulse {
-            for d in 1..z {
-                squares += 2.0 * per_order[d] * per_order[(d + g - z) % g];
-            }
+        for d in 1..z {
+            squares += 2.0 * per_order[d] * per_order[(d + g - z) % g];
         }
         let dof = if squares > 0.0 {
             2.0 * n as f64 * total * total / squares
@@ -454,14 +626,9 @@ fn read_template(
     let mut local = vec![0.0; g];
     // e^{2 pi i Z t / G} at every angle: where the whole-spacing null
     // variance's cross term turns (below).
-    let turns: Vec<Complex<f64>> = match template {
-        Template::HalfSpacing => Vec::new(),
-        Template::OneToothPulse => (0..g)
-            .map(|t| {
-                Complex::from_polar(1.0, 2.0 * std::f64::consts::PI * (z * t) as f64 / g as f64)
-            })
-            .collect(),
-    };
+    let turns: Vec<Complex<f64>> = (0..g)
+        .map(|t| Complex::from_polar(1.0, 2.0 * std::f64::consts::PI * (z * t) as f64 / g as f64))
+        .collect();
     for (m, &(pooled_var, dof)) in pooled.iter().enumerate() {
         for (t, l) in local.iter_mut().enumerate() {
             *l = (1..revs)
@@ -469,30 +636,21 @@ fn read_template(
                 .sum::<f64>()
                 / n as f64;
         }
-        // The null variance at angle t. Half-spacing: the same at every
-        // angle (stationary noise). Whole spacing: a bin shared by orders d
-        // and d - Z adds a cross term that turns with e^{2 pi i Z t / G},
-        // so the variance is V + 2 Re(B e^{2 pi i Z t / G}); V is the
-        // pooled mean and B the locals' Fourier coefficient at Z.
-        let cross = match template {
-            Template::HalfSpacing => Complex::default(),
-            Template::OneToothPulse => {
-                local
-                    .iter()
-                    .zip(&turns)
-                    .map(|(l, turn)| l * turn.conj())
-                    .sum::<Complex<f64>>()
-                    / g as f64
-            }
-        };
+        // The null variance at angle t: a bin shared by orders d and d - Z
+        // adds a cross term that turns with e^{2 pi i Z t / G}, so the
+        // variance is V + 2 Re(B e^{2 pi i Z t / G}); V is the pooled mean
+        // and B the locals' Fourier coefficient at Z.
+        let cross = local
+            .iter()
+            .zip(&turns)
+            .map(|(l, turn)| l * turn.conj())
+            .sum::<Complex<f64>>()
+            / g as f64;
         // Largest statistic of this modulation over the angles: its
         // p-value is monotone in u (one F distribution per modulation).
         let mut best: Option<(f64, usize)> = None;
-        for (t, &l) in local.iter().enumerate() {
-            let pooled_t = match turns.get(t) {
-                Some(turn) => pooled_var + 2.0 * (cross * turn).re,
-                None => pooled_var,
-            };
+        for ((t, &l), turn) in local.iter().enumerate().zip(&turns) {
+            let pooled_t = pooled_var + 2.0 * (cross * turn).re;
             // The larger of the angle's own surrogate power and the pooled
             // one (conservative: module docs).
             let den = l.max(pooled_t);
@@ -612,6 +770,138 @@ pub fn tsa_and_demod_evidence(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_distr::{Distribution, StandardNormal};
+
+    /// A shaft with two stages (60 and 45 teeth, as the bench's
+    /// intermediate shaft): order spectra whose synchronous bins hold a
+    /// one-tooth pulse on `pulsed`'s carriers (amplitude or phase) at
+    /// `theta_rad`, plus unit complex Gaussian noise at every offset.
+    fn two_stage_spectra(
+        pulsed: usize,
+        phase: bool,
+        depth: f64,
+        theta_rad: f64,
+        (axes, decay): (usize, f64),
+        seed: u64,
+    ) -> (OrderSpectra, Vec<StageReading>) {
+        let (revs, m) = (10usize, 2048usize);
+        let max_order = m / 2 - 1;
+        let mut r = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let gauss = |r: &mut rand_chacha::ChaCha8Rng| {
+            let re: f64 = StandardNormal.sample(r);
+            let im: f64 = StandardNormal.sample(r);
+            Complex::new(re, im) * std::f64::consts::FRAC_1_SQRT_2
+        };
+        let teeth = [60usize, 45];
+        let mut free = vec![true; m / 2 + 1];
+        let mut stages = Vec::new();
+        for &z in &teeth {
+            let mut harmonics = Vec::new();
+            let mut h = 1;
+            while h * z + 2 * z < max_order {
+                let c = h * z;
+                free[c] = false;
+                // Carriers both stages share (orders 180, 360, ...) are not read.
+                if c % 180 != 0 {
+                    let weights = (0..axes)
+                        .map(|_| {
+                            let mag = 30.0 * decay.powi(h as i32 - 1) * r.gen_range(0.5..1.5);
+                            let carrier =
+                                Complex::from_polar(mag, r.gen_range(0.0..std::f64::consts::TAU));
+                            Some((carrier.conj(), 1.0))
+                        })
+                        .collect();
+                    harmonics.push(Harmonic {
+                        carrier_order: c,
+                        harmonic: h as f64,
+                        wide: Vec::new(),
+                        weights,
+                    });
+                }
+                h += 1;
+            }
+            stages.push(StageReading {
+                teeth: z,
+                harmonics,
+                peak_angle_rad: theta_rad,
+            });
+        }
+        let mut bins = vec![vec![Complex::default(); revs * m / 2 + 1]; axes];
+        for (a, axis) in bins.iter_mut().enumerate() {
+            for k in 0..=max_order {
+                for j in 0..revs {
+                    axis[k * revs + j] = gauss(&mut r);
+                }
+                let st = &stages[pulsed];
+                for hm in &st.harmonics {
+                    let d = k as f64 - hm.carrier_order as f64;
+                    if d.abs() >= 2.0 * st.teeth as f64 {
+                        continue;
+                    }
+                    let c = hm.weights[a].unwrap().0.conj();
+                    let kind = if phase {
+                        Complex::new(0.0, hm.harmonic)
+                    } else {
+                        Complex::new(1.0, 0.0)
+                    };
+                    let w = one_tooth_pulse_weight(d, st.teeth as f64);
+                    axis[k * revs] += c * kind * depth * Complex::from_polar(w, -d * theta_rad);
+                }
+            }
+        }
+        let spec = OrderSpectra {
+            shaft: "intermediate".into(),
+            shaft_freq_hz: 0.25,
+            revolutions: revs,
+            points_per_revolution: m,
+            nyquist_order: m as f64 / 2.0,
+            free,
+            regular: vec![false; m / 2 + 1],
+            bins,
+            tsa_coefficients: vec![vec![Complex::default(); m / 2 + 1]; axes],
+        };
+        (spec, stages)
+    }
+
+    /// The joint fit gives the pulsed stage's excess and leaves the other
+    /// stage at its null (chi-square 2: below 13.8 but for 1 in 1000), on
+    /// two axes with gently decaying harmonics (many harmonics share the
+    /// pulse) and on one axis with steeply decaying ones, where the first
+    /// harmonics dominate and the other stage, fitted alone, reads the
+    /// pulsed stage's sidebands in its bands as its own.
+    #[test]
+    fn joint_fit_credits_the_stage_whose_carriers_carry_the_pulse() {
+        for (shape, seed) in [((2, 0.8), 7), ((1, 0.3), 11)] {
+            let mut leaked = 0.0f64;
+            for (pulsed, phase) in [(0, false), (1, false), (0, true), (1, true)] {
+                // Steep decay: few harmonics carry the pulse, so a deeper one.
+                let depth = match (shape.0, phase) {
+                    (1, _) => 0.2,
+                    (_, true) => 0.01,
+                    _ => 0.05,
+                };
+                let (spec, stages) = two_stage_spectra(pulsed, phase, depth, 1.0, shape, seed);
+                let top = spec.max_order() as f64;
+                let fit = stage_pulse_fit(&spec, &stages, 1.0, top);
+                let other = 1 - pulsed;
+                let case = format!(
+                    "{shape:?} pulsed {pulsed}, phase {phase}: {:?}",
+                    fit.per_stage_chi2
+                );
+                assert!(fit.per_stage_chi2[pulsed] > 100.0, "{case}");
+                assert!(fit.per_stage_chi2[other] < 13.8, "{case}");
+                let alone = stage_pulse_fit(&spec, &stages[other..=other], 1.0, top);
+                leaked = leaked.max(alone.per_stage_chi2[0]);
+            }
+            if shape.0 == 1 {
+                assert!(
+                    leaked > 50.0,
+                    "{shape:?}: the other stage alone reads {leaked}"
+                );
+            }
+        }
+    }
 
     /// The weight against the pulse's Fourier coefficient by quadrature:
     /// `P(d) = int 0.5 (1 + cos 2 pi Z t) cos(2 pi d t) dt` over the tooth

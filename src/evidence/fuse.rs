@@ -34,7 +34,10 @@
 //!   both stages' lines (an impact ringing the housing) over their lines,
 //!   so the stage with more lines wins whichever gear is broken
 //!   (docs/decision-rule.md section 4). When the two gears differ by less
-//!   than [`STAGE_DECISIVE_SD`], both are named, the likelier first.
+//!   than [`STAGE_DECISIVE_SD`], both are named, the likelier first; so
+//!   they are when the weaker stage's demodulation, given the other's in
+//!   their joint fit, is itself significant ([`both_stages_modulated_sd`]):
+//!   both meshes carry the modulation.
 
 use super::comb::StageModulation;
 use super::{Evidence, EvidenceKind};
@@ -62,6 +65,19 @@ pub const RECORDING_FALSE_ALARM_RATE: f64 = 0.005;
 /// neither stage carries anything: 3 sd is 2.1 of those, exceeded by
 /// chance about once in 60.
 pub const STAGE_DECISIVE_SD: f64 = 3.0;
+
+/// Excess, in null sd, of the weaker stage's demodulation in the joint
+/// pulse fit (`demod` module docs) above which that stage is itself
+/// modulated: the fit's stage chi-square (2 degrees of freedom when the
+/// stage is unmodulated) beyond its `1 - RECORDING_FALSE_ALARM_RATE`
+/// quantile, `sqrt(-2 ln 0.005)` = 3.26 sd. Both meshes then carry the
+/// modulation given each other (the shaft's torsional motion carries one
+/// mesh's fault into the other's force, as the project's model does), so
+/// the sidebands alone do not tell the source: both gears are named, the
+/// stronger first, and the model validation orders them.
+pub fn both_stages_modulated_sd() -> f64 {
+    (-2.0 * RECORDING_FALSE_ALARM_RATE.ln()).sqrt()
+}
 
 /// One item's place in the fusion.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -291,6 +307,19 @@ fn name_gears(
     }
     per_gear.sort_by(|a, b| b.1.total_cmp(&a.1));
     match per_gear.as_slice() {
+        [a, b, ..]
+            if a.2 == EvidenceKind::Demodulation
+                && b.2 == EvidenceKind::Demodulation
+                && b.1 > both_stages_modulated_sd() =>
+        {
+            (
+                vec![a.0, b.0],
+                format!(
+                    "both meshes modulated given each other (mesh demodulation {:.1} and {:.1} sd): the source is not told by the sidebands alone",
+                    a.1, b.1
+                ),
+            )
+        }
         [a, b, ..] if a.1 - b.1 >= STAGE_DECISIVE_SD => (
             vec![a.0],
             format!(
@@ -394,10 +423,18 @@ mod tests {
             item(EvidenceKind::SidebandComb, 2, 0, 20.0),
             item(EvidenceKind::SidebandComb, 3, 1, 35.0),
             item(EvidenceKind::Demodulation, 2, 0, 15.0),
-            item(EvidenceKind::Demodulation, 3, 1, 9.0),
+            item(EvidenceKind::Demodulation, 3, 1, 2.0),
         ];
         let f = fuse(&evidence, &[], &kin, RECORDING_FALSE_ALARM_RATE);
         assert_eq!(f.suspected_gears, vec![2], "{:?}", f.gear_basis);
+        // Gear 3's mesh modulated too, given gear 2's: both named, gear 2
+        // first; at its null (just under 3.26 sd) it is not.
+        for (ex3, named) in [(9.0, vec![2, 3]), (3.2, vec![2])] {
+            let mut both = evidence.clone();
+            both[3].excess_sd = ex3;
+            let f = fuse(&both, &[], &kin, RECORDING_FALSE_ALARM_RATE);
+            assert_eq!(f.suspected_gears, named, "{ex3}: {:?}", f.gear_basis);
+        }
         // Without gear 3's demodulation the combs count again.
         let f = fuse(&evidence[..3], &[], &kin, RECORDING_FALSE_ALARM_RATE);
         assert_eq!(f.suspected_gears, vec![3], "{:?}", f.gear_basis);

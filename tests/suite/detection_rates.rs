@@ -1488,6 +1488,14 @@ fn naming_rules() {
         "impact gear 3 6 dB",
         "phase gear 2 6 dB",
         "phase gear 3 6 dB",
+        "AM+impact gear 2 3 dB",
+        "AM+impact gear 3 3 dB",
+        "phase gear 2 0 dB",
+        "phase gear 3 0 dB",
+        "phase gear 2 20 dB",
+        "phase gear 3 20 dB",
+        "phase gear 3 6 dB, all confounders + wobble",
+        "AM+impact gear 3 6 dB, all confounders + wobble",
     ];
     for name in wanted {
         let (row, base) = named_row(name);
