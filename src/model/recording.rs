@@ -14,6 +14,7 @@
 use super::dynamics::{dead_zone, GearModel, PulseTrain, StiffnessShape};
 use super::integrator::IntegratorStats;
 use super::simulate::{observe_on_grid, observe_on_grid_periodic, UniformGrid, SYNTHESIS_RTOL};
+use super::stream::BiquadLag;
 use super::synthesis::{MeshForceSeries, NoiseSpec, Provenance, SynthesisOptions, Synthesiser};
 use super::tiled::TiledOrbit;
 use super::ModelError;
@@ -310,7 +311,9 @@ impl RecordingPlan {
             pulse_on: false,
             pulse_next: f64::NEG_INFINITY,
         };
-        let fill = |first: usize, f12: &mut [f64], f34: &mut [f64]| sampler.fill(first, f12, f34);
+        let fill = |first: usize, f12: &mut [f64], f34: &mut [f64], lag: &mut BiquadLag<'_>| {
+            sampler.fill(first, f12, f34, lag);
+        };
         let provenance = Provenance {
             description: description.to_string(),
             metadata: self.run_metadata(model),
@@ -443,16 +446,18 @@ struct ForceSampler<'a> {
 impl ForceSampler<'_> {
     /// The forces of samples `first..first + len` into `f12` and `f34`,
     /// through [`Self::fill_avx2`] on a CPU with AVX2.
-    fn fill(&mut self, first: usize, f12: &mut [f64], f34: &mut [f64]) {
+    /// One step of `lag` (the housing filter of the previous block) per
+    /// sample rides in the serial pass.
+    fn fill(&mut self, first: usize, f12: &mut [f64], f34: &mut [f64], lag: &mut BiquadLag<'_>) {
         #[cfg(target_arch = "x86_64")]
         {
             if std::arch::is_x86_feature_detected!("avx2") {
                 // SAFETY: the CPU has AVX2 (checked just above).
-                unsafe { self.fill_avx2(first, f12, f34) };
+                unsafe { self.fill_avx2(first, f12, f34, lag) };
                 return;
             }
         }
-        self.fill_impl(first, f12, f34);
+        self.fill_impl(first, f12, f34, lag);
     }
 
     /// [`Self::fill_impl`] compiled for AVX2: the dense-output polynomials
@@ -461,12 +466,24 @@ impl ForceSampler<'_> {
     /// the portable build's, so the recordings are unchanged).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    fn fill_avx2(&mut self, first: usize, f12: &mut [f64], f34: &mut [f64]) {
-        self.fill_impl(first, f12, f34);
+    fn fill_avx2(
+        &mut self,
+        first: usize,
+        f12: &mut [f64],
+        f34: &mut [f64],
+        lag: &mut BiquadLag<'_>,
+    ) {
+        self.fill_impl(first, f12, f34, lag);
     }
 
     #[inline(always)]
-    fn fill_impl(&mut self, first: usize, f12: &mut [f64], f34: &mut [f64]) {
+    fn fill_impl(
+        &mut self,
+        first: usize,
+        f12: &mut [f64],
+        f34: &mut [f64],
+        lag: &mut BiquadLag<'_>,
+    ) {
         // In chunks of SUB samples, two passes: the states, angles and pulse
         // flags (the serial part: the walker and the rotation), then the
         // forces (independent per sample). Locals, not fields behind `&mut
@@ -476,6 +493,9 @@ impl ForceSampler<'_> {
         let grid = self.grid;
         let rotation = self.rotation;
         let mut walker = self.walker.clone();
+        // The lag as a local too (its state in registers, not stored and
+        // reloaded through the reference at every step).
+        let mut lag_local = std::mem::replace(lag, BiquadLag::idle());
         let (mut pulse_on, mut pulse_next) = (self.pulse_on, self.pulse_next);
         let mut ys = [[0.0; 4]; SUB];
         let mut angles = [[(0.0, 0.0); 2]; SUB];
@@ -496,6 +516,7 @@ impl ForceSampler<'_> {
                     }
                 }
                 angles[j] = a;
+                lag_local.step();
                 walker.state_at(t, &mut ys[j]);
                 if let Some(p) = &self.pulse {
                     // `is_on` and `next_edge` share one formula: this is
@@ -537,6 +558,7 @@ impl ForceSampler<'_> {
             c0 += n;
         }
         self.walker = walker;
+        *lag = lag_local;
         (self.pulse_on, self.pulse_next) = (pulse_on, pulse_next);
     }
 }

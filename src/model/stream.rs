@@ -201,6 +201,79 @@ pub fn biquad_pair_in_place(
     *state = [[p1, p2], [q1, q2]];
 }
 
+/// [`biquad_pair_in_place`] one sample at a time, for running inside
+/// another loop: the recursion is a chain of four dependent operations per
+/// sample (~16 cycles), which alone leaves the core idle; stepped from the
+/// force sampler's serial loop (the previous block's samples while the
+/// next block's forces are computed) it runs in that loop's shadow. Same
+/// operations in the same order per series as [`biquad_pair_in_place`].
+pub struct BiquadLag<'a> {
+    b: [f64; 3],
+    a: [f64; 2],
+    state: [[f64; 2]; 2],
+    xa: &'a mut [f64],
+    xb: &'a mut [f64],
+    pos: usize,
+}
+
+impl<'a> BiquadLag<'a> {
+    /// Filters `xa` and `xb` (equal lengths) in place from `state`.
+    pub fn new(q: &Biquad, state: [[f64; 2]; 2], xa: &'a mut [f64], xb: &'a mut [f64]) -> Self {
+        let len = xa.len().min(xb.len());
+        let (xa, _) = xa.split_at_mut(len);
+        let (xb, _) = xb.split_at_mut(len);
+        Self {
+            b: q.b,
+            a: q.a,
+            state,
+            xa,
+            xb,
+            pos: 0,
+        }
+    }
+
+    /// An idle lag (nothing to filter).
+    pub fn idle() -> BiquadLag<'static> {
+        BiquadLag {
+            b: [0.0; 3],
+            a: [0.0; 2],
+            state: [[0.0; 2]; 2],
+            xa: &mut [],
+            xb: &mut [],
+            pos: 0,
+        }
+    }
+
+    /// Filters the next sample of both series, if any is left.
+    #[inline(always)]
+    pub fn step(&mut self) {
+        let j = self.pos;
+        if j < self.xa.len() && j < self.xb.len() {
+            let [b0, b1, b2] = self.b;
+            let [a1, a2] = self.a;
+            let [[p1, p2], [q1, q2]] = self.state;
+            let (xu, xv) = (self.xa[j], self.xb[j]);
+            let yu = b0 * xu + p1;
+            let yv = b0 * xv + q1;
+            self.state = [
+                [b1 * xu - a1 * yu + p2, b2 * xu - a2 * yu],
+                [b1 * xv - a1 * yv + q2, b2 * xv - a2 * yv],
+            ];
+            self.xa[j] = yu;
+            self.xb[j] = yv;
+            self.pos = j + 1;
+        }
+    }
+
+    /// Filters what is left and returns the state.
+    pub fn finish(mut self) -> [[f64; 2]; 2] {
+        while self.pos < self.xa.len() {
+            self.step();
+        }
+        self.state
+    }
+}
+
 /// Both kernels, for the test that they agree bit for bit.
 #[cfg(test)]
 fn kernels() -> Vec<Kernel> {

@@ -579,7 +579,7 @@ impl Synthesiser {
         provenance: &Provenance,
     ) -> Result<Recording, SynthesisError>
     where
-        F: FnMut(usize, &mut [f64], &mut [f64]),
+        F: FnMut(usize, &mut [f64], &mut [f64], &mut super::stream::BiquadLag<'_>),
     {
         const BLOCK: usize = 4096;
         let n_stages = self.projection.first().map_or(0, |p| p.len());
@@ -609,42 +609,21 @@ impl Synthesiser {
         let kernel = super::stream::pick_kernel();
         let mut cascades: [Vec<StreamFir>; 2] =
             std::array::from_fn(|_| self.decimator.stages().iter().map(StreamFir::new).collect());
+        // Two pairs of blocks: the forces of one block are computed while
+        // the housing filter runs over the previous one, stepped from the
+        // sampler's loop (`BiquadLag`); then the previous block goes
+        // through the cascades. Per sample the same operations in the same
+        // order as filtering each block after its forces.
         let mut blocks = [vec![0.0; BLOCK], vec![0.0; BLOCK]];
+        let mut lagging = [vec![0.0; BLOCK], vec![0.0; BLOCK]];
+        // (first sample, length) of the block in `lagging`.
+        let mut lagging_at: Option<(usize, usize)> = None;
         let mut decimated: [Vec<f64>; 2] = std::array::from_fn(|_| Vec::with_capacity(n_out));
         let (mut mid_in, mut mid_out) = (Vec::new(), Vec::new());
         let mut residual = [0.0; 2];
         let mut state: Option<[[f64; 2]; 2]> = None;
         let mut first = 0;
-        while first < n_in {
-            let len = BLOCK.min(n_in - first);
-            {
-                let [a, b] = &mut blocks;
-                fill(first, &mut a[..len], &mut b[..len]);
-            }
-            for (stage, block) in blocks.iter_mut().enumerate() {
-                let x = &mut block[..len];
-                if let Some(i) = crate::dsp::first_non_finite(x) {
-                    return Err(SynthesisError::NonFinite {
-                        stage,
-                        sample: first + i,
-                    });
-                }
-                let m = mean_estimate_n[stage];
-                x.iter_mut().for_each(|v| *v -= m);
-                residual[stage] += crate::dsp::sum_lanes(x, |v| v);
-                if first < fade_len {
-                    let n = fade_len as f64;
-                    for (j, v) in x.iter_mut().take(fade_len - first).enumerate() {
-                        *v *= 0.5 - 0.5 * (PI * (first + j) as f64 / n).cos();
-                    }
-                }
-            }
-            let s = state.get_or_insert_with(|| {
-                [0, 1].map(|stage| {
-                    super::stream::biquad_steady_state(&self.housing, blocks[stage][0])
-                })
-            });
-            super::stream::biquad_pair_in_place(&self.housing, &mut blocks, len, s);
+        let mut push = |blocks: &[Vec<f64>; 2], first: usize, len: usize| {
             let skip = settle.saturating_sub(first).min(len);
             for (stage, block) in blocks.iter().enumerate() {
                 let input = &block[skip..len];
@@ -674,7 +653,64 @@ impl Synthesiser {
                     }
                 }
             }
+        };
+        while first < n_in {
+            let len = BLOCK.min(n_in - first);
+            {
+                let [a, b] = &mut blocks;
+                match (lagging_at, state.as_mut()) {
+                    (Some((_, lag_len)), Some(s)) => {
+                        let [la, lb] = &mut lagging;
+                        let mut lag = super::stream::BiquadLag::new(
+                            &self.housing,
+                            *s,
+                            &mut la[..lag_len],
+                            &mut lb[..lag_len],
+                        );
+                        fill(first, &mut a[..len], &mut b[..len], &mut lag);
+                        *s = lag.finish();
+                    }
+                    _ => fill(
+                        first,
+                        &mut a[..len],
+                        &mut b[..len],
+                        &mut super::stream::BiquadLag::idle(),
+                    ),
+                }
+            }
+            if let Some((lag_first, lag_len)) = lagging_at {
+                push(&lagging, lag_first, lag_len);
+            }
+            for (stage, block) in blocks.iter_mut().enumerate() {
+                let x = &mut block[..len];
+                if let Some(i) = crate::dsp::first_non_finite(x) {
+                    return Err(SynthesisError::NonFinite {
+                        stage,
+                        sample: first + i,
+                    });
+                }
+                let m = mean_estimate_n[stage];
+                x.iter_mut().for_each(|v| *v -= m);
+                residual[stage] += crate::dsp::sum_lanes(x, |v| v);
+                if first < fade_len {
+                    let n = fade_len as f64;
+                    for (j, v) in x.iter_mut().take(fade_len - first).enumerate() {
+                        *v *= 0.5 - 0.5 * (PI * (first + j) as f64 / n).cos();
+                    }
+                }
+            }
+            state.get_or_insert_with(|| {
+                [0, 1].map(|stage| {
+                    super::stream::biquad_steady_state(&self.housing, blocks[stage][0])
+                })
+            });
+            std::mem::swap(&mut blocks, &mut lagging);
+            lagging_at = Some((first, len));
             first += len;
+        }
+        if let (Some((lag_first, lag_len)), Some(s)) = (lagging_at, state.as_mut()) {
+            super::stream::biquad_pair_in_place(&self.housing, &mut lagging, lag_len, s);
+            push(&lagging, lag_first, lag_len);
         }
         debug_assert!(decimated.iter().all(|d| d.len() == n_out));
         let chain_dc_gain = self.housing.dc_gain()

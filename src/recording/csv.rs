@@ -1279,13 +1279,13 @@ pub fn format_f64_bytes(x: f64, out: &mut [u8; FORMAT_F64_MAX_BYTES]) -> usize {
     }
 }
 
-/// Copies `src` (at most [`FORMAT_F64_MAX_BYTES`] bytes) to the start of
-/// `dst` by two overlapping fixed-size copies (16, 8 or 4 bytes, as
+/// Copies `src` (at most [`FORMAT_F64_MAX_BYTES`] bytes, no longer than
+/// `dst`) to the start of `dst` by two overlapping fixed-size copies (16, 8 or 4 bytes, as
 /// `memcpy` does for short lengths), which compile to register moves
 /// instead of a library call. Written here because `copy_from_slice` of a
 /// variable length always calls `memcpy`.
 #[inline(always)]
-fn copy_short(dst: &mut [u8; FORMAT_F64_MAX_BYTES], src: &[u8]) {
+fn copy_short(dst: &mut [u8], src: &[u8]) {
     let n = src.len();
     if n >= 16 {
         dst[..16].copy_from_slice(&src[..16]);
@@ -1369,7 +1369,7 @@ fn format_short_exact(x: f64, out: &mut [u8; FORMAT_F64_MAX_BYTES]) -> Option<us
     if len > FORMAT_F64_MAX_BYTES {
         return None;
     }
-    out[sign..len].copy_from_slice(text);
+    copy_short(&mut out[sign..], text);
     Some(len)
 }
 
