@@ -15,8 +15,10 @@
 
 use crate::dsp::{Biquad, FirDecimator};
 
-/// Outputs computed together (four AVX2 vectors of four).
-const LANES: usize = 16;
+/// Outputs computed together (eight AVX2 vectors of four: eight
+/// independent sums per tap, enough to cover the addition's latency; four
+/// left the kernel bound by it).
+const LANES: usize = 32;
 
 /// One decimating FIR stage fed sample by sample.
 #[derive(Debug, Clone)]
@@ -327,6 +329,39 @@ mod tests {
         }
         for r in &results[1..] {
             assert_eq!(r, &results[0]);
+        }
+    }
+
+    /// The lagged housing filter, stepped for part of a block and finished,
+    /// gives `biquad_pair_in_place`'s bits and state.
+    #[test]
+    fn biquad_lag_equals_the_pair_filter() {
+        let q = Biquad {
+            b: [0.2, 0.1, -0.05],
+            a: [-1.6, 0.7],
+        };
+        let xa = signal(5000);
+        let xb: Vec<f64> = xa.iter().map(|v| 0.3 * v - 0.1).collect();
+        let start = [
+            biquad_steady_state(&q, xa[0]),
+            biquad_steady_state(&q, xb[0]),
+        ];
+        let mut want = [xa.clone(), xb.clone()];
+        let mut want_state = start;
+        biquad_pair_in_place(&q, &mut want, 5000, &mut want_state);
+        for stepped in [0usize, 1, 2500, 5000, 9000] {
+            let (mut a, mut b) = (xa.clone(), xb.clone());
+            let mut state = start;
+            for (lo, hi) in [(0usize, 1234usize), (1234, 5000)] {
+                let mut lag = BiquadLag::new(&q, state, &mut a[lo..hi], &mut b[lo..hi]);
+                for _ in 0..stepped {
+                    lag.step();
+                }
+                state = lag.finish();
+            }
+            assert_eq!(a, want[0], "stepped {stepped}");
+            assert_eq!(b, want[1], "stepped {stepped}");
+            assert_eq!(state, want_state);
         }
     }
 }
