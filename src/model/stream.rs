@@ -212,7 +212,10 @@ pub fn biquad_pair_in_place(
 pub struct BiquadLag<'a> {
     b: [f64; 3],
     a: [f64; 2],
-    state: [[f64; 2]; 2],
+    /// The two series' states side by side, `[s1 of a, s1 of b]` and
+    /// `[s2 of a, s2 of b]` (one two-lane vector each).
+    s1: [f64; 2],
+    s2: [f64; 2],
     xa: &'a mut [f64],
     xb: &'a mut [f64],
     pos: usize,
@@ -224,10 +227,12 @@ impl<'a> BiquadLag<'a> {
         let len = xa.len().min(xb.len());
         let (xa, _) = xa.split_at_mut(len);
         let (xb, _) = xb.split_at_mut(len);
+        let [[p1, p2], [q1, q2]] = state;
         Self {
             b: q.b,
             a: q.a,
-            state,
+            s1: [p1, q1],
+            s2: [p2, q2],
             xa,
             xb,
             pos: 0,
@@ -239,7 +244,8 @@ impl<'a> BiquadLag<'a> {
         BiquadLag {
             b: [0.0; 3],
             a: [0.0; 2],
-            state: [[0.0; 2]; 2],
+            s1: [0.0; 2],
+            s2: [0.0; 2],
             xa: &mut [],
             xb: &mut [],
             pos: 0,
@@ -250,19 +256,16 @@ impl<'a> BiquadLag<'a> {
     #[inline(always)]
     pub fn step(&mut self) {
         let j = self.pos;
-        if j < self.xa.len() && j < self.xb.len() {
+        if let (Some(u), Some(v)) = (self.xa.get_mut(j), self.xb.get_mut(j)) {
             let [b0, b1, b2] = self.b;
             let [a1, a2] = self.a;
-            let [[p1, p2], [q1, q2]] = self.state;
-            let (xu, xv) = (self.xa[j], self.xb[j]);
-            let yu = b0 * xu + p1;
-            let yv = b0 * xv + q1;
-            self.state = [
-                [b1 * xu - a1 * yu + p2, b2 * xu - a2 * yu],
-                [b1 * xv - a1 * yv + q2, b2 * xv - a2 * yv],
-            ];
-            self.xa[j] = yu;
-            self.xb[j] = yv;
+            let (s1, s2) = (self.s1, self.s2);
+            let x = [*u, *v];
+            let y: [f64; 2] = std::array::from_fn(|i| b0 * x[i] + s1[i]);
+            self.s1 = std::array::from_fn(|i| b1 * x[i] - a1 * y[i] + s2[i]);
+            self.s2 = std::array::from_fn(|i| b2 * x[i] - a2 * y[i]);
+            *u = y[0];
+            *v = y[1];
             self.pos = j + 1;
         }
     }
@@ -272,7 +275,7 @@ impl<'a> BiquadLag<'a> {
         while self.pos < self.xa.len() {
             self.step();
         }
-        self.state
+        [[self.s1[0], self.s2[0]], [self.s1[1], self.s2[1]]]
     }
 }
 
