@@ -547,8 +547,12 @@ impl Synthesiser {
 
     /// Streaming form of [`Synthesiser::run`] for exactly two stages: the
     /// force samples `0..n_in` are pulled block by block from
-    /// `fill(first, f12, f34)` (the stage forces of samples `first..first +
+    /// `fill(first, f12, f34, lag)` (the stage forces of samples `first..first +
     /// len`, N) straight into the chain, so no force series is stored.
+    /// `lag` is the housing filter of the previous block: `fill` may call
+    /// its [`super::stream::BiquadLag::step`] once per sample to run that
+    /// recursion beside its own work (what is left runs after `fill`
+    /// returns), so a `fill` that ignores it gets the same result.
     ///
     /// The chain is [`Synthesiser::run`]'s with two differences of
     /// arithmetic, both at round-off: the anti-alias stages run in
