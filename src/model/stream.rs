@@ -15,8 +15,10 @@
 
 use crate::dsp::{Biquad, FirDecimator};
 
-/// Outputs computed together (four AVX2 vectors of four).
-const LANES: usize = 16;
+/// Outputs computed together (eight AVX2 vectors of four: eight
+/// independent sums per tap, enough to cover the addition's latency; four
+/// left the kernel bound by it).
+const LANES: usize = 32;
 
 /// One decimating FIR stage fed sample by sample.
 #[derive(Debug, Clone)]
@@ -201,6 +203,82 @@ pub fn biquad_pair_in_place(
     *state = [[p1, p2], [q1, q2]];
 }
 
+/// [`biquad_pair_in_place`] one sample at a time, for running inside
+/// another loop: the recursion is a chain of four dependent operations per
+/// sample (~16 cycles), which alone leaves the core idle; stepped from the
+/// force sampler's serial loop (the previous block's samples while the
+/// next block's forces are computed) it runs in that loop's shadow. Same
+/// operations in the same order per series as [`biquad_pair_in_place`].
+pub struct BiquadLag<'a> {
+    b: [f64; 3],
+    a: [f64; 2],
+    /// The two series' states side by side, `[s1 of a, s1 of b]` and
+    /// `[s2 of a, s2 of b]` (one two-lane vector each).
+    s1: [f64; 2],
+    s2: [f64; 2],
+    xa: &'a mut [f64],
+    xb: &'a mut [f64],
+    pos: usize,
+}
+
+impl<'a> BiquadLag<'a> {
+    /// Filters `xa` and `xb` (equal lengths) in place from `state`.
+    pub fn new(q: &Biquad, state: [[f64; 2]; 2], xa: &'a mut [f64], xb: &'a mut [f64]) -> Self {
+        let len = xa.len().min(xb.len());
+        let (xa, _) = xa.split_at_mut(len);
+        let (xb, _) = xb.split_at_mut(len);
+        let [[p1, p2], [q1, q2]] = state;
+        Self {
+            b: q.b,
+            a: q.a,
+            s1: [p1, q1],
+            s2: [p2, q2],
+            xa,
+            xb,
+            pos: 0,
+        }
+    }
+
+    /// An idle lag (nothing to filter).
+    pub fn idle() -> BiquadLag<'static> {
+        BiquadLag {
+            b: [0.0; 3],
+            a: [0.0; 2],
+            s1: [0.0; 2],
+            s2: [0.0; 2],
+            xa: &mut [],
+            xb: &mut [],
+            pos: 0,
+        }
+    }
+
+    /// Filters the next sample of both series, if any is left.
+    #[inline(always)]
+    pub fn step(&mut self) {
+        let j = self.pos;
+        if let (Some(u), Some(v)) = (self.xa.get_mut(j), self.xb.get_mut(j)) {
+            let [b0, b1, b2] = self.b;
+            let [a1, a2] = self.a;
+            let (s1, s2) = (self.s1, self.s2);
+            let x = [*u, *v];
+            let y: [f64; 2] = std::array::from_fn(|i| b0 * x[i] + s1[i]);
+            self.s1 = std::array::from_fn(|i| b1 * x[i] - a1 * y[i] + s2[i]);
+            self.s2 = std::array::from_fn(|i| b2 * x[i] - a2 * y[i]);
+            *u = y[0];
+            *v = y[1];
+            self.pos = j + 1;
+        }
+    }
+
+    /// Filters what is left and returns the state.
+    pub fn finish(mut self) -> [[f64; 2]; 2] {
+        while self.pos < self.xa.len() {
+            self.step();
+        }
+        [[self.s1[0], self.s2[0]], [self.s1[1], self.s2[1]]]
+    }
+}
+
 /// Both kernels, for the test that they agree bit for bit.
 #[cfg(test)]
 fn kernels() -> Vec<Kernel> {
@@ -254,6 +332,39 @@ mod tests {
         }
         for r in &results[1..] {
             assert_eq!(r, &results[0]);
+        }
+    }
+
+    /// The lagged housing filter, stepped for part of a block and finished,
+    /// gives `biquad_pair_in_place`'s bits and state.
+    #[test]
+    fn biquad_lag_equals_the_pair_filter() {
+        let q = Biquad {
+            b: [0.2, 0.1, -0.05],
+            a: [-1.6, 0.7],
+        };
+        let xa = signal(5000);
+        let xb: Vec<f64> = xa.iter().map(|v| 0.3 * v - 0.1).collect();
+        let start = [
+            biquad_steady_state(&q, xa[0]),
+            biquad_steady_state(&q, xb[0]),
+        ];
+        let mut want = [xa.clone(), xb.clone()];
+        let mut want_state = start;
+        biquad_pair_in_place(&q, &mut want, 5000, &mut want_state);
+        for stepped in [0usize, 1, 2500, 5000, 9000] {
+            let (mut a, mut b) = (xa.clone(), xb.clone());
+            let mut state = start;
+            for (lo, hi) in [(0usize, 1234usize), (1234, 5000)] {
+                let mut lag = BiquadLag::new(&q, state, &mut a[lo..hi], &mut b[lo..hi]);
+                for _ in 0..stepped {
+                    lag.step();
+                }
+                state = lag.finish();
+            }
+            assert_eq!(a, want[0], "stepped {stepped}");
+            assert_eq!(b, want[1], "stepped {stepped}");
+            assert_eq!(state, want_state);
         }
     }
 }
