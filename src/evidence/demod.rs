@@ -406,6 +406,20 @@ fn stage_pulse_fit(
             acc
         })
         .collect();
+    // Per stage, the pulse's sideband `W(d) e^{-i d theta}` for
+    // `-2Z <= d <= 2Z` (index `d + 2Z`), computed once.
+    let sidebands: Vec<Vec<Complex<f64>>> = stages
+        .iter()
+        .map(|st| {
+            let two_z = 2 * st.teeth as isize;
+            (-two_z..=two_z)
+                .map(|d| {
+                    let w = one_tooth_pulse_weight(d as f64, st.teeth as f64);
+                    Complex::from_polar(w, -(d as f64) * theta_rad)
+                })
+                .collect()
+        })
+        .collect();
     let mut a_mat = DMatrix::<f64>::zeros(np, np);
     let mut b_vec = DVector::<f64>::zeros(np);
     let mut pattern = vec![Complex::<f64>::default(); np];
@@ -437,9 +451,8 @@ fn stage_pulse_fit(
                     let Some((carrier_conj, _)) = hm.weights[a] else {
                         continue;
                     };
-                    let w = one_tooth_pulse_weight(d as f64, st.teeth as f64);
-                    let term =
-                        carrier_conj.conj() * Complex::from_polar(w, -(d as f64) * theta_rad);
+                    let sideband = sidebands[s][(d + 2 * st.teeth as isize) as usize];
+                    let term = carrier_conj.conj() * sideband;
                     pattern[2 * s] += term;
                     pattern[2 * s + 1] += term * Complex::new(0.0, hm.harmonic);
                     any = true;
