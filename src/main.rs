@@ -20,9 +20,9 @@ const TRIM_THRESHOLD_BYTES: libc::c_int = 1 << 30;
 /// every stage faults its pages in again and the kernel zeroes them: on
 /// the shipped 50 s recording page faults were ~6 % of the process
 /// (`perf record`) and keeping freed memory took ~1.3 ms off its ~30 ms
-/// (docs/decision-rule.md, "Speed"). The command is short-lived, so the
-/// memory it keeps is released at exit; the library and the Python module
-/// leave the allocator alone.
+/// (docs/decision-rule.md section 6, "Whole process, seventh session").
+/// The command is short-lived, so the memory it keeps is released at exit;
+/// the library and the Python module leave the allocator alone.
 fn keep_freed_memory() {
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
     // SAFETY: mallopt only sets allocator parameters; called before any
