@@ -94,13 +94,24 @@
 //! normal matrix `A`; under no modulation of that stage `c^T Cov^-1 c` is
 //! chi-square with 2 degrees of freedom); of the items' peak angles, the
 //! one the fit explains most is used. A shaft with one stage gets the same
-//! fit with one stage. docs/decision-rule.md section 4 gives the naming
+//! fit with one stage.
+//!
+//! Impacts ringing the housing (a broken tooth's, as in the independent
+//! generator) add a synchronous comb at the same angle that is neither
+//! mesh's pattern, and a pulse shorter than a tooth fits the gear with
+//! more teeth better. A structural mode rings with one shape, seen by the
+//! axes in one real direction whatever struck it; so with three axes or
+//! more, the first fit's residual's principal direction across the axes,
+//! when it stands out of the noise, is projected out of the data and the
+//! patterns, and the stages are fitted again in the complement (the
+//! meshes' carriers reach the axes in their own directions). docs/decision-rule.md section 4 gives the naming
 //! rule and its measured rates.
 
 use super::tsa::{
     item_from_p, order_spectra_from, OrderOptions, OrderSpectra, Upsampled, MIN_REVOLUTIONS,
 };
 use super::{Backing, Evidence, EvidenceInput, EvidenceKind};
+use nalgebra::{DMatrix, DVector};
 use rustfft::num_complex::Complex;
 use statrs::distribution::{ContinuousCDF, FisherSnedecor};
 
@@ -314,9 +325,21 @@ pub fn demod_items(
         for (item, chi2) in out.iter_mut().zip(&fit.per_stage_chi2) {
             item.excess_sd = chi2.max(0.0).sqrt();
         }
+        for (item, chi2) in out.iter_mut().zip(fit.ringing_mode_chi2.iter().flatten()) {
+            item.backing.push(Backing::Value {
+                name: RINGING_MODE_EXCESS.into(),
+                value: chi2.max(0.0).sqrt(),
+            });
+        }
     }
     out
 }
+
+/// Name of the backing value that holds a demodulation item's excess (null
+/// sd) with a ringing mode projected out of the joint fit (module docs);
+/// the combiner names the gear by it where the envelope shows impacts.
+pub const RINGING_MODE_EXCESS: &str =
+    "excess with the ringing mode every axis sees projected out (sd)";
 
 /// One stage read on a shaft: the teeth of its gear there, the harmonics
 /// read and the shaft angle of its matched template's peak, rad.
@@ -335,6 +358,9 @@ struct StageFit {
     /// The fit's explained chi-square, `b^T A^-1 b` (twice the
     /// log-likelihood gain).
     explained: f64,
+    /// `per_stage_chi2` with the ringing mode projected out, when one
+    /// stood out (three axes or more).
+    ringing_mode_chi2: Option<Vec<f64>>,
 }
 
 /// Half-width, in orders, of the neighbourhood whose surrogate power
@@ -343,17 +369,36 @@ struct StageFit {
 /// output shaft), a 10 % standard error of the weight.
 const FIT_NOISE_HALF_WIDTH_ORDERS: usize = 8;
 
+/// The residual's principal direction across the axes is a nuisance (a
+/// ringing mode) when its power is at least this many times the mean of
+/// the other directions' (dimensionless): a common component as strong as
+/// the noise in every order. On noise alone the ratio is that of a
+/// Wishart matrix's largest eigenvalue to the mean of the others, `1 +
+/// O(n^-1/2)` for the `n` orders read (under 1.2 for the bench's
+/// hundreds), so the test does not fire by chance.
+const NUISANCE_DIRECTION_MIN_RATIO: f64 = 2.0;
+
+/// Estimates of the nuisance direction, each from the previous fit's
+/// residual (the first from the unprojected fit, whose coefficients hold
+/// part of the mode). In the unit test with a ring 40 times the AM's
+/// sidebands the other stage reads chi-square 23 after one, 0.2-0.4 (its
+/// null) after two or three.
+const NUISANCE_REFINEMENTS: usize = 3;
+
 /// Joint weighted least squares, at shaft angle `theta_rad`, of a one-tooth
 /// amplitude pulse and a one-tooth phase pulse of every stage of `stages`
 /// (module docs, "Naming the stage") to the synchronous bins of the free
-/// orders whose nearest carrier is a read harmonic of one stage alone.
+/// orders whose nearest carrier is a read harmonic of one stage alone,
+/// each axis whitened by its noise. With three axes or more, the
+/// residual's principal real direction across the axes, when it stands
+/// out ([`NUISANCE_DIRECTION_MIN_RATIO`]), is projected out of the data
+/// and the patterns and the fit repeated.
 fn stage_pulse_fit(
     spec: &OrderSpectra,
     stages: &[StageReading],
     theta_rad: f64,
     top: f64,
 ) -> StageFit {
-    use nalgebra::{DMatrix, DVector};
     let axes = spec.bins.len();
     let revs = spec.revolutions;
     let max_order = spec.max_order();
@@ -362,6 +407,7 @@ fn stage_pulse_fit(
     let none = StageFit {
         per_stage_chi2: vec![0.0; ns],
         explained: 0.0,
+        ringing_mode_chi2: None,
     };
     // Every carrier order of every stage (read or not), for each order's
     // nearest: sidebands near an unread carrier (a coincident one, whose
@@ -420,8 +466,11 @@ fn stage_pulse_fit(
                 .collect()
         })
         .collect();
-    let mut a_mat = DMatrix::<f64>::zeros(np, np);
-    let mut b_vec = DVector::<f64>::zeros(np);
+    // Whitened rows, one per order read: per axis the bin over its noise's
+    // root and each pulse's pattern likewise (zero where an axis is not
+    // read).
+    let mut rows_x: Vec<Complex<f64>> = Vec::new();
+    let mut rows_p: Vec<Complex<f64>> = Vec::new();
     let mut pattern = vec![Complex::<f64>::default(); np];
     for k in MIN_SIDEBAND_ORDER..=max_order {
         if (k as f64) >= top || !spec.free[k] || !owned(k) {
@@ -429,12 +478,17 @@ fn stage_pulse_fit(
         }
         let lo = k.saturating_sub(FIT_NOISE_HALF_WIDTH_ORDERS);
         let hi = (k + FIT_NOISE_HALF_WIDTH_ORDERS).min(max_order);
+        let mut row_any = false;
+        let base_x = rows_x.len();
+        let base_p = rows_p.len();
+        rows_x.resize(base_x + axes, Complex::default());
+        rows_p.resize(base_p + axes * np, Complex::default());
         for (a, pre) in prefix.iter().enumerate() {
             let (power, count) = (pre[hi + 1].0 - pre[lo].0, pre[hi + 1].1 - pre[lo].1);
             if count == 0 || power <= 0.0 {
                 continue;
             }
-            let noise = power / count as f64;
+            let scale = (count as f64 / power).sqrt();
             // Each stage's amplitude and phase pulses at order k: the
             // carrier of every read harmonic within two spacings times the
             // pulse's sideband `W(d) e^{-i d theta}` (times `i h` for the
@@ -461,34 +515,126 @@ fn stage_pulse_fit(
             if !any {
                 continue;
             }
-            let x = spec.bin(a, k, 0);
+            row_any = true;
+            rows_x[base_x + a] = spec.bin(a, k, 0) * scale;
             for i in 0..np {
-                let pi = pattern[i].conj() / noise;
-                b_vec[i] += (pi * x).re;
-                for j in i..np {
-                    a_mat[(i, j)] += (pi * pattern[j]).re;
+                rows_p[base_p + a * np + i] = pattern[i] * scale;
+            }
+        }
+        if !row_any {
+            rows_x.truncate(base_x);
+            rows_p.truncate(base_p);
+        }
+    }
+    let n_rows = rows_x.len() / axes.max(1);
+    let normal = |proj: Option<&[f64]>| {
+        let mut a_mat = DMatrix::<f64>::zeros(np, np);
+        let mut b_vec = DVector::<f64>::zeros(np);
+        let mut x = vec![Complex::<f64>::default(); axes];
+        let mut p = vec![Complex::<f64>::default(); axes * np];
+        for r in 0..n_rows {
+            x.copy_from_slice(&rows_x[r * axes..(r + 1) * axes]);
+            p.copy_from_slice(&rows_p[r * axes * np..(r + 1) * axes * np]);
+            if let Some(u) = proj {
+                // Remove the component along the unit direction u.
+                let ux: Complex<f64> = (0..axes).map(|a| x[a] * u[a]).sum();
+                (0..axes).for_each(|a| x[a] -= ux * u[a]);
+                for i in 0..np {
+                    let up: Complex<f64> = (0..axes).map(|a| p[a * np + i] * u[a]).sum();
+                    (0..axes).for_each(|a| p[a * np + i] -= up * u[a]);
+                }
+            }
+            for a in 0..axes {
+                for i in 0..np {
+                    let pi = p[a * np + i].conj();
+                    b_vec[i] += (pi * x[a]).re;
+                    for j in i..np {
+                        a_mat[(i, j)] += (pi * p[a * np + j]).re;
+                    }
                 }
             }
         }
-    }
-    for i in 0..np {
-        for j in 0..i {
-            a_mat[(i, j)] = a_mat[(j, i)];
+        for i in 0..np {
+            for j in 0..i {
+                a_mat[(i, j)] = a_mat[(j, i)];
+            }
+        }
+        (a_mat, b_vec)
+    };
+    let (a_mat, b_vec) = normal(None);
+    let mut projected: Option<(DMatrix<f64>, DVector<f64>)> = None;
+    if axes >= 3 {
+        // What neither mesh's pulse explains, seen by the axes in one real
+        // direction: a structural mode rung by impacts, which belongs to no
+        // mesh (module docs). Projected out of data and patterns; the
+        // direction is re-estimated from each projected fit's residual
+        // (the first fit's coefficients hold part of the mode).
+        let mut m = DMatrix::<f64>::zeros(axes, axes);
+        let mut res = vec![Complex::<f64>::default(); axes];
+        for _ in 0..NUISANCE_REFINEMENTS {
+            let (a_cur, b_cur) = projected.as_ref().map_or((&a_mat, &b_vec), |(a, b)| (a, b));
+            let Some(chol) = a_cur.clone().cholesky() else {
+                break;
+            };
+            let coef = chol.solve(b_cur);
+            m.fill(0.0);
+            for r in 0..n_rows {
+                for (a, v) in res.iter_mut().enumerate() {
+                    let p = &rows_p[(r * axes + a) * np..(r * axes + a + 1) * np];
+                    let fit: Complex<f64> = p.iter().zip(coef.iter()).map(|(p, c)| p * c).sum();
+                    *v = rows_x[r * axes + a] - fit;
+                }
+                for a in 0..axes {
+                    for b2 in 0..axes {
+                        m[(a, b2)] += (res[a] * res[b2].conj()).re;
+                    }
+                }
+            }
+            let eig = m.clone().symmetric_eigen();
+            let (imax, lmax) =
+                eig.eigenvalues
+                    .iter()
+                    .enumerate()
+                    .fold(
+                        (0, f64::MIN),
+                        |acc, (i, &v)| if v > acc.1 { (i, v) } else { acc },
+                    );
+            let trace: f64 = eig.eigenvalues.iter().sum();
+            if lmax <= NUISANCE_DIRECTION_MIN_RATIO * (trace - lmax) / (axes as f64 - 1.0) {
+                break;
+            }
+            let u: Vec<f64> = eig.eigenvectors.column(imax).iter().copied().collect();
+            projected = Some(normal(Some(&u)));
         }
     }
-    // Stages with no pattern left (every band masked) drop out of the fit.
+    let Some((per_stage_chi2, explained)) = solve_stages(&a_mat, &b_vec, ns) else {
+        return none;
+    };
+    let ringing_mode_chi2 = match projected {
+        Some((a2, b2)) => solve_stages(&a2, &b2, ns).map(|(chi2, _)| chi2),
+        None => None,
+    };
+    StageFit {
+        per_stage_chi2,
+        explained,
+        ringing_mode_chi2,
+    }
+}
+
+/// The normal equations' solution: per stage the chi-square of its two
+/// coefficients given the others', and the explained chi-square. Stages
+/// with no pattern left (every band masked) drop out (chi-square 0).
+fn solve_stages(a_mat: &DMatrix<f64>, b_vec: &DVector<f64>, ns: usize) -> Option<(Vec<f64>, f64)> {
     let live: Vec<usize> = (0..ns)
         .filter(|&s| a_mat[(2 * s, 2 * s)] > 0.0 && a_mat[(2 * s + 1, 2 * s + 1)] > 0.0)
         .collect();
     if live.is_empty() {
-        return none;
+        return None;
     }
     let idx: Vec<usize> = live.iter().flat_map(|&s| [2 * s, 2 * s + 1]).collect();
     let a_live = a_mat.select_rows(&idx).select_columns(&idx);
     let b_live = b_vec.select_rows(&idx);
-    let Some(chol) = a_live.cholesky() else {
-        return none;
-    };
+    let chol = a_live.cholesky()?;
     let coef = chol.solve(&b_live);
     let explained = b_live.dot(&coef);
     // Var(b) = A / 2 (the real part of a circular variable holds half its
@@ -503,10 +649,7 @@ fn stage_pulse_fit(
             per_stage_chi2[s] = (c.transpose() * prec * &c)[(0, 0)];
         }
     }
-    StageFit {
-        per_stage_chi2,
-        explained,
-    }
+    Some((per_stage_chi2, explained))
 }
 
 /// One mesh harmonic read on a shaft: its carrier order `hZ`, the free
@@ -798,6 +941,21 @@ mod tests {
         (axes, decay): (usize, f64),
         seed: u64,
     ) -> (OrderSpectra, Vec<StageReading>) {
+        two_stage_spectra_ringing(pulsed, phase, depth, theta_rad, (axes, decay), seed, 0.0)
+    }
+
+    /// [`two_stage_spectra`] plus, at the same angle, an impact ringing a
+    /// mode at order 400 (damping 0.05) that the axes see in one direction,
+    /// `ring` times the first carrier's magnitude at its peak.
+    fn two_stage_spectra_ringing(
+        pulsed: usize,
+        phase: bool,
+        depth: f64,
+        theta_rad: f64,
+        (axes, decay): (usize, f64),
+        seed: u64,
+        ring: f64,
+    ) -> (OrderSpectra, Vec<StageReading>) {
         let (revs, m) = (10usize, 2048usize);
         let max_order = m / 2 - 1;
         let mut r = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
@@ -846,6 +1004,15 @@ mod tests {
                 for j in 0..revs {
                     axis[k * revs + j] = gauss(&mut r);
                 }
+                // The ring: a mode of order k_r, H(k) = 2 zeta k_r k /
+                // (k_r^2 - k^2 + 2 i zeta k_r k) (1 at its peak).
+                let (k_r, zeta) = (400.0, 0.05);
+                let kf = k as f64;
+                let h_mode = Complex::new(2.0 * zeta * k_r * kf, 0.0)
+                    / Complex::new(k_r * k_r - kf * kf, 2.0 * zeta * k_r * kf);
+                let direction = [0.8, 0.5, 0.33][a % 3];
+                axis[k * revs] +=
+                    h_mode * Complex::from_polar(ring * 30.0 * direction, -kf * theta_rad);
                 let st = &stages[pulsed];
                 for hm in &st.harmonics {
                     let d = k as f64 - hm.carrier_order as f64;
@@ -875,6 +1042,26 @@ mod tests {
             tsa_coefficients: vec![vec![Complex::default(); m / 2 + 1]; axes],
         };
         (spec, stages)
+    }
+
+    /// An impact ringing a mode that three axes see in one direction, at
+    /// the pulse's angle and 40 times the AM's sideband amplitude: the
+    /// pulsed stage keeps its excess and the other stays at its null (the
+    /// ring, with a pulse shorter than any tooth, otherwise reads as
+    /// modulation of the stage with more teeth).
+    #[test]
+    fn joint_fit_discounts_a_ringing_mode_every_axis_sees() {
+        for pulsed in [0, 1] {
+            let (spec, stages) =
+                two_stage_spectra_ringing(pulsed, false, 0.05, 1.0, (3, 0.8), 21, 2.0);
+            let fit = stage_pulse_fit(&spec, &stages, 1.0, spec.max_order() as f64);
+            let projected = fit.ringing_mode_chi2.clone().expect("the mode stands out");
+            let case = format!("pulsed {pulsed}: {:?} -> {projected:?}", fit.per_stage_chi2);
+            assert!(projected[pulsed] > 100.0, "{case}");
+            assert!(projected[1 - pulsed] < 13.8, "{case}");
+            // Unprojected, the ring reads as the other stage's modulation.
+            assert!(fit.per_stage_chi2[1 - pulsed] > 1000.0, "{case}");
+        }
     }
 
     /// The joint fit gives the pulsed stage's excess and leaves the other

@@ -37,7 +37,10 @@
 //!   than [`STAGE_DECISIVE_SD`], both are named, the likelier first; so
 //!   they are when the weaker stage's demodulation, given the other's in
 //!   their joint fit, is itself significant ([`both_stages_modulated_sd`]):
-//!   both meshes carry the modulation.
+//!   both meshes carry the modulation. Where the shaft's envelope item
+//!   is significant (impacts), the demodulation's excess is the joint fit's
+//!   with the ringing mode every axis sees projected out
+//!   ([`super::demod::RINGING_MODE_EXCESS`]).
 
 use super::comb::StageModulation;
 use super::{Evidence, EvidenceKind};
@@ -166,7 +169,12 @@ pub fn fuse(
     };
     let top = &evidence[best.evidence_index];
     let shaft = top.shaft.clone();
-    let (gears, basis) = name_gears(evidence, modulation, kin, &shaft);
+    // Impacts at this shaft's rate: its envelope item is significant.
+    let impacts = items.iter().any(|it| {
+        let e = &evidence[it.evidence_index];
+        it.significant && e.kind == EvidenceKind::Envelope && e.shaft == shaft
+    });
+    let (gears, basis) = name_gears(evidence, modulation, kin, &shaft, impacts);
     let kinds: Vec<&str> = {
         let mut k: Vec<EvidenceKind> = items
             .iter()
@@ -242,12 +250,25 @@ fn named_by_direction(modulation: &[StageModulation], shaft: &str) -> Option<(Ve
     })
 }
 
+/// A demodulation item's excess with the ringing mode projected out, when
+/// its joint fit found one.
+fn ringing_mode_excess(e: &Evidence) -> Option<f64> {
+    e.backing.iter().find_map(|b| match b {
+        super::Backing::Value { name, value } if name == super::demod::RINGING_MODE_EXCESS => {
+            Some(*value)
+        }
+        _ => None,
+    })
+}
+
 /// Gears of `shaft`, likelier first, and how they were told (module docs).
+/// `impacts`: the shaft's envelope item is significant.
 fn name_gears(
     evidence: &[Evidence],
     modulation: &[StageModulation],
     kin: &Kinematics,
     shaft: &str,
+    impacts: bool,
 ) -> (Vec<u32>, String) {
     let gears: Vec<u32> = kin
         .shafts
@@ -299,10 +320,17 @@ fn name_gears(
             && (!demodulated || e.kind == EvidenceKind::Demodulation)
     }) {
         let Some(g) = e.gear else { continue };
+        // Where the envelope shows impacts, the demodulation's joint fit
+        // with the ringing mode projected out (`demod` module docs).
+        let excess = if impacts && e.kind == EvidenceKind::Demodulation {
+            ringing_mode_excess(e).unwrap_or(e.excess_sd)
+        } else {
+            e.excess_sd
+        };
         match per_gear.iter_mut().find(|x| x.0 == g) {
-            Some(x) if x.1 >= e.excess_sd => {}
-            Some(x) => *x = (g, e.excess_sd, e.kind),
-            None => per_gear.push((g, e.excess_sd, e.kind)),
+            Some(x) if x.1 >= excess => {}
+            Some(x) => *x = (g, excess, e.kind),
+            None => per_gear.push((g, excess, e.kind)),
         }
     }
     per_gear.sort_by(|a, b| b.1.total_cmp(&a.1));
@@ -438,6 +466,42 @@ mod tests {
         // Without gear 3's demodulation the combs count again.
         let f = fuse(&evidence[..3], &[], &kin, RECORDING_FALSE_ALARM_RATE);
         assert_eq!(f.suspected_gears, vec![3], "{:?}", f.gear_basis);
+    }
+
+    /// Where the shaft's envelope shows impacts, the demodulation's excess
+    /// with the ringing mode projected out names the gear; elsewhere the
+    /// plain joint fit's.
+    #[test]
+    fn impacts_name_by_the_fit_without_the_ringing_mode() {
+        let kin = crate::gearbox::Gearbox::seed_bench()
+            .kinematics(35.0)
+            .expect("bench kinematics");
+        let mut evidence = vec![
+            item(EvidenceKind::Demodulation, 2, 0, 15.0),
+            item(EvidenceKind::Demodulation, 3, 1, 2.0),
+        ];
+        // Projected: gear 3 stands out instead.
+        for (e, projected) in evidence.iter_mut().zip([1.0, 12.0]) {
+            e.backing.push(super::super::Backing::Value {
+                name: super::super::demod::RINGING_MODE_EXCESS.into(),
+                value: projected,
+            });
+        }
+        let f = fuse(&evidence, &[], &kin, RECORDING_FALSE_ALARM_RATE);
+        assert_eq!(f.suspected_gears, vec![2], "{:?}", f.gear_basis);
+        let mut envelope = item(EvidenceKind::Envelope, 0, 0, 20.0);
+        envelope.stage_index = None;
+        envelope.gear = None;
+        evidence.push(envelope.clone());
+        let f = fuse(&evidence, &[], &kin, RECORDING_FALSE_ALARM_RATE);
+        assert_eq!(f.suspected_gears, vec![3], "{:?}", f.gear_basis);
+        // Another shaft's impacts do not count.
+        // (significant, but not the most significant item).
+        envelope.shaft = "output".into();
+        envelope.p_value = 1e-6;
+        *evidence.last_mut().unwrap() = envelope;
+        let f = fuse(&evidence, &[], &kin, RECORDING_FALSE_ALARM_RATE);
+        assert_eq!(f.suspected_gears, vec![2], "{:?}", f.gear_basis);
     }
 
     #[test]
