@@ -432,10 +432,8 @@ fn stage_pulse_fit(
         let Some(&(first, read)) = nearest.next() else {
             return false;
         };
-        read && nearest.all(|&(c, r)| c == first && r) && {
-            // A carrier two stages share (`c == first` twice) is not read.
-            carriers.iter().filter(|&&(c, _)| c == first).count() == 1
-        }
+        // A carrier two stages share is read by neither, so `read` is false.
+        read && nearest.all(|&(c, r)| c == first && r)
     };
     // Per axis, cumulative surrogate power and count over the free orders.
     let prefix: Vec<Vec<(f64, usize)>> = (0..axes)
@@ -932,22 +930,11 @@ mod tests {
     /// A shaft with two stages (60 and 45 teeth, as the bench's
     /// intermediate shaft): order spectra whose synchronous bins hold a
     /// one-tooth pulse on `pulsed`'s carriers (amplitude or phase) at
-    /// `theta_rad`, plus unit complex Gaussian noise at every offset.
+    /// `theta_rad`, plus unit complex Gaussian noise at every offset, and
+    /// at the same angle an impact ringing a mode at order 400 (damping
+    /// 0.05) that the axes see in one direction, `ring` times the first
+    /// carrier's magnitude at its peak (0: none).
     fn two_stage_spectra(
-        pulsed: usize,
-        phase: bool,
-        depth: f64,
-        theta_rad: f64,
-        (axes, decay): (usize, f64),
-        seed: u64,
-    ) -> (OrderSpectra, Vec<StageReading>) {
-        two_stage_spectra_ringing(pulsed, phase, depth, theta_rad, (axes, decay), seed, 0.0)
-    }
-
-    /// [`two_stage_spectra`] plus, at the same angle, an impact ringing a
-    /// mode at order 400 (damping 0.05) that the axes see in one direction,
-    /// `ring` times the first carrier's magnitude at its peak.
-    fn two_stage_spectra_ringing(
         pulsed: usize,
         phase: bool,
         depth: f64,
@@ -1052,8 +1039,7 @@ mod tests {
     #[test]
     fn joint_fit_discounts_a_ringing_mode_every_axis_sees() {
         for pulsed in [0, 1] {
-            let (spec, stages) =
-                two_stage_spectra_ringing(pulsed, false, 0.05, 1.0, (3, 0.8), 21, 2.0);
+            let (spec, stages) = two_stage_spectra(pulsed, false, 0.05, 1.0, (3, 0.8), 21, 2.0);
             let fit = stage_pulse_fit(&spec, &stages, 1.0, spec.max_order() as f64);
             let projected = fit.ringing_mode_chi2.clone().expect("the mode stands out");
             let case = format!("pulsed {pulsed}: {:?} -> {projected:?}", fit.per_stage_chi2);
@@ -1081,7 +1067,7 @@ mod tests {
                     (_, true) => 0.01,
                     _ => 0.05,
                 };
-                let (spec, stages) = two_stage_spectra(pulsed, phase, depth, 1.0, shape, seed);
+                let (spec, stages) = two_stage_spectra(pulsed, phase, depth, 1.0, shape, seed, 0.0);
                 let top = spec.max_order() as f64;
                 let fit = stage_pulse_fit(&spec, &stages, 1.0, top);
                 let other = 1 - pulsed;
