@@ -200,12 +200,28 @@ pub const TONE_LOBE_HALF_BINS: usize = 2;
 
 /// A mains candidate of a recording whose speed varied is taken to be a
 /// tone fixed in time frequency when at least this fraction of the excess
-/// power within the mains tolerance lies in its peak's main lobe
+/// power within [`TONE_CONTEXT_HALF_WIDTH_HZ`] of its peak (inside the
+/// mains tolerance) lies in its peak's main lobe
 /// (dimensionless). A stationary tone puts all of it there; a gear line,
 /// smeared in time frequency by the speed change (a 1 % wobble spreads a
 /// 50 Hz line over 50 bins of 50 s), puts a few lobe widths' share of it,
 /// under a quarter; one half sits between.
 pub const TONE_LOBE_FRACTION: f64 = 0.5;
+
+/// Half-width, Hz, of the neighbourhood of a mains candidate's peak that
+/// [`TONE_LOBE_FRACTION`] compares its lobe with (inside the mains
+/// tolerance). Wider than the spacing of the sidebands a speed wobble
+/// puts on a gear line (the tracker follows wobbles of 0.05-0.5 Hz), so a
+/// smeared gear line's strongest sideband is one of several in it (at
+/// most 0.27 of the line for a 1 % wobble of index 2.5); narrower than
+/// the tolerance window at the higher mains harmonics (+-1.8 Hz at
+/// 180 Hz), which also holds the smeared gear lines *next* to the tone:
+/// with the whole window, a stationary 180 Hz line next to the bench's
+/// 12th stage-1 harmonic (179.4 Hz) held 45 % of it, went undiscounted,
+/// and its resampled sidebands were read as a comb (the generator's
+/// healthy recordings with every confounder and a wobble,
+/// tests/suite/detection_rates.rs).
+pub const TONE_CONTEXT_HALF_WIDTH_HZ: f64 = 0.5;
 
 /// A bin of the resampled spectrum is discounted when a smeared tone's
 /// predicted excess there exceeds this fraction of the noise mean
@@ -362,7 +378,12 @@ pub fn smeared_tone_bands(
                 t.bin.saturating_sub(TONE_LOBE_HALF_BINS),
                 t.bin + TONE_LOBE_HALF_BINS,
             );
-            if lobe.is_nan() || lobe <= 0.0 || lobe < TONE_LOBE_FRACTION * excess(lo, hi) {
+            let context_bins = (TONE_CONTEXT_HALF_WIDTH_HZ / df).ceil() as usize;
+            let context = excess(
+                t.bin.saturating_sub(context_bins).max(lo),
+                (t.bin + context_bins).min(hi),
+            );
+            if lobe.is_nan() || lobe <= 0.0 || lobe < TONE_LOBE_FRACTION * context {
                 continue;
             }
             let (f_tone, _) = original.interpolate(t.bin);
@@ -590,6 +611,29 @@ mod tests {
             .collect();
         let (bands, items) = smeared_tone_bands(&combined(&[x]), &angle, FS_HZ);
         assert!(bands.is_empty() && items.is_empty(), "{bands:?} {items:?}");
+    }
+
+    #[test]
+    fn mains_next_to_a_smeared_gear_line_is_still_mains() {
+        // 180 Hz mains beside a gear line locked at 307 orders (179.1 Hz at
+        // the mean speed), which the wobble smears over +-1.8 Hz, most of
+        // the mains tolerance window: the tone is still found and its
+        // resampled band discounted.
+        let angle = wobbling_angle_rev();
+        let x: Vec<f64> = noise(4, 0.05)
+            .iter()
+            .zip(&angle)
+            .enumerate()
+            .map(|(i, (e, th))| {
+                e + (TAU * 307.0 * th).cos() + 0.7 * (TAU * 180.0 * i as f64 / FS_HZ).cos()
+            })
+            .collect();
+        let (bands, items) = smeared_tone_bands(&combined(&[x]), &angle, FS_HZ);
+        assert!(
+            bands.iter().any(|(lo, hi)| *lo < 180.0 && *hi > 180.0),
+            "{bands:?}"
+        );
+        assert_eq!(items.len(), 1, "{items:?}");
     }
 
     #[test]

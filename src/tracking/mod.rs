@@ -46,6 +46,27 @@
 //! and load fluctuations are slower than a turn of the input shaft, and
 //! eccentricity, which lives at the first orders, is never a fault.
 //!
+//! **Eccentricity is not speed.** A speed change turns every shaft by its
+//! kinematic ratio, so it moves every stage's mesh angle alike; a gear's
+//! eccentricity (or run-out) phase-modulates only its own mesh, at its
+//! shaft's rate. At the first and second orders of a shaft that are
+//! followed as speed ([`phase::SUBSTITUTED_SHAFT_ORDERS`]), the speed is
+//! read from the tracked stages with no gear on that shaft (on the bench:
+//! the output shaft's from stage 1, the input shaft's from stage 2), and
+//! every other harmonic's angle deviation there is set to theirs before
+//! the low-pass; each stage keeps [`phase::MIN_HARMONICS_PER_STAGE`]
+//! tracked harmonics so that one is there to read. It starts once the
+//! deviations are read linearly ([`phase::LINEAR_STEP_REV`]). The
+//! intermediate shaft carries a gear of both stages, so no stage reads its
+//! orders clean: they are followed from every harmonic, eccentricity
+//! included (the limit below). Measured on the generator's healthy
+//! recordings with every confounder and a wobble
+//! (tests/suite/detection_rates.rs, N = 200): eccentricity followed as
+//! speed was most of the estimate's error where the resampling was then
+//! refused (3.3e-4 rev rms against a 4.3e-4 rev wobble; 4.8e-5 without
+//! eccentricity) and the wobble, left in the signal, was read as a fault;
+//! false alarms 2.0 -> 1.0 %, the wobble and ramp rows unchanged.
+//!
 //! **The limit without a tachometer.** What the tracker follows as speed
 //! includes a fault's own first orders below one input order (the
 //! intermediate shaft's 1 and 2, the output's 1 to 3, the last passed at
@@ -353,7 +374,19 @@ pub fn estimate_profile<S: AsRef<[f64]> + Sync>(
         Some(r) => r,
         None => return Ok(None),
     };
-    let refined = phase::refine(channels, sample_rate_hz, &shaft_revs, &ridge);
+    let stage_shafts: Vec<Vec<usize>> = kin
+        .meshes
+        .iter()
+        .map(|m| {
+            kin.shafts
+                .iter()
+                .enumerate()
+                .filter(|(_, s)| s.shaft == m.driving_shaft || s.shaft == m.driven_shaft)
+                .map(|(i, _)| i)
+                .collect()
+        })
+        .collect();
+    let refined = phase::refine(channels, sample_rate_hz, &shaft_revs, &stage_shafts, &ridge);
     Ok(refined.map(|r| {
         SpeedProfile::from_angle(
             r.angle_rev,

@@ -38,8 +38,18 @@ const MIN_ITERATIONS: usize = 3;
 /// angle-domain band is then a few mrad.
 pub const MIN_HARMONIC_SNR: f64 = 10.0;
 
-/// Most harmonics tracked at once (the strongest).
+/// Most harmonics tracked at once (the strongest), before those added so
+/// that every stage has [`MIN_HARMONICS_PER_STAGE`].
 pub const MAX_TRACKED: usize = 6;
+
+/// Distinct mesh harmonics of each stage tracked when the stage has them
+/// above [`MIN_HARMONIC_SNR`], added beyond [`MAX_TRACKED`] when the
+/// strongest lines are all of another stage (or other axes of the same
+/// harmonics): a stage with no gear on a shaft is what reads the speed at
+/// that shaft's low orders ([`NonSyncFilter`]), and two harmonics, at two
+/// frequencies, average the housing path's distortion of a harmonic's
+/// sidebands.
+pub const MIN_HARMONICS_PER_STAGE: usize = 2;
 
 /// Band margin each side of the swept band, in orders of the input shaft at
 /// the fastest speed: one order, so that the band holds the first-order
@@ -99,6 +109,37 @@ pub const MIN_FITTED_SHAFT_ORDER: f64 = 3.0;
 /// sideband orders shrink in the resampled signal, and the output shaft's
 /// third (0.94 input orders, passed at a third by the low-pass) with them.
 pub const MIN_FITTED_INPUT_ORDER: f64 = 1.0;
+
+/// The substitution of the speed at the low shaft orders
+/// ([`NonSyncFilter`]) starts in the iteration after the angle's largest
+/// correction is first below this, input revolutions (every harmonic
+/// admitted): the deviations left are then read linearly (`2 pi o d`
+/// under 0.13 rad up to the 200th order, the first-order term within
+/// 0.2 % of it). Before, they are not: the coarse angle's error (1e-2 rev
+/// after the first iteration) or a 1 % wobble at 0.17 Hz before it is
+/// followed (5e-3 rev, 1.7 rad at the 50th order) gives first-order terms
+/// that differ between harmonics by their Bessel factors; substituting
+/// them from the first iteration made 4.5 % of the generator's healthy
+/// wobble recordings and 9.5 % of its ramps false alarms (0.5 % and 1.5 %
+/// without). A refinement that converges slowly never gets there and
+/// keeps the average of every stage: a 1 % wobble at the output shaft's
+/// second order still corrects by 2e-4 rev at the last of
+/// [`MAX_ITERATIONS`] (tests/suite/tracking_estimate.rs, its speed error
+/// 1.1e-3 rms with or without the substitution). With 1e-3 instead, the
+/// generator's healthy recordings with every confounder and a wobble gave
+/// 1.5 % false alarms against 1.0 % (N = 200).
+pub const LINEAR_STEP_REV: f64 = 1e-4;
+
+/// Highest harmonic of a shaft at which the speed is substituted from the
+/// stages with no gear on it ([`NonSyncFilter`]): the second, the
+/// eccentricity orders no evidence reads
+/// ([`crate::evidence::tsa::ECCENTRICITY_SIDEBAND_ORDERS`]). The
+/// substitute comes from fewer, often weaker, harmonics, so its noise is
+/// larger; at an order the verdict reads (the output shaft's third, 0.94
+/// input orders, still inside the tracked band) that noise was written
+/// into the other stage as phase modulation and read as a fault: 9.5 % of
+/// the generator's healthy ramps were false alarms (1.5 % without).
+pub const SUBSTITUTED_SHAFT_ORDERS: usize = crate::evidence::tsa::ECCENTRICITY_SIDEBAND_ORDERS;
 
 /// `x` where `sinc(x)^4 = 1/2` (`sinc(x) = sin(pi x) / (pi x)`; bisection):
 /// a box of length `l` revolutions applied four times has its half-power
@@ -225,31 +266,50 @@ fn moving_average(
 /// The angle-domain filter: the synchronous fit, or (short records,
 /// [`MIN_SPAN_SHAFT_REVS`]) the earlier one-revolution boxes.
 enum AngleFilter {
-    Fit(NonSyncFilter),
+    Fit(Box<NonSyncFilter>),
     Boxes(BoxCascade),
 }
 
 /// The angle-domain filter of a demodulated harmonic `z(theta)` (module
 /// docs of [`super`]): least-squares fit, over the whole record, of the
 /// mean and of `exp(i 2 pi q theta)` at every order `q` (both signs)
-/// synchronous with a shaft from [`MIN_FITTED_SHAFT_ORDER`] and
-/// [`MIN_FITTED_INPUT_ORDER`] up to [`NonSyncFilter::max_order`]; the fitted
-/// synchronous terms are subtracted (the mean is kept), and what is left
+/// synchronous with a shaft up to [`NonSyncFilter::max_order`]; the terms
+/// from [`MIN_FITTED_SHAFT_ORDER`] and [`MIN_FITTED_INPUT_ORDER`] are
+/// subtracted (the mean is kept), the lower ones only read (the harmonic's
+/// angle deviation there, [`NonSyncFilter::low_order_deviations`], for
+/// the speed read from the stages with no gear on the shaft), and what is left
 /// is low-passed by four passes of a box of `SINC4_HALF_POWER /
 /// TRACK_HALF_POWER_ORDERS` revolutions (response `sinc^4`, sidelobes at
 /// most 0.217^4 = 0.22 %). The fit reaches the box's first null, so a
 /// fitted synchronous component passes neither (it is fitted below the null and
 /// under the sidelobes above it).
 ///
-/// The fit is a small complex Cholesky solve written here: the crate has no
-/// linear-algebra dependency, and the system is at most a few dozen
-/// unknowns, rebuilt once per iteration and shared by every harmonic.
+/// The fit is a small complex Cholesky solve written here (it predates the
+/// crate's nalgebra dependency): the system is a few dozen unknowns,
+/// factored once per iteration and solved in place for every harmonic,
+/// where nalgebra's would allocate per solve.
 #[derive(Debug, Clone)]
 struct NonSyncFilter {
     /// Fitted orders, cycles per input revolution: the first
     /// [`KEPT_TERMS`] slots are the kept polynomial terms, then each
-    /// synchronous order with both signs.
+    /// synchronous order with both signs, then (from `low_start`) each
+    /// low shaft order with both signs.
     orders: Vec<f64>,
+    /// First slot of the low shaft orders: those below
+    /// [`MIN_FITTED_SHAFT_ORDER`] or [`MIN_FITTED_INPUT_ORDER`], followed
+    /// as speed; fitted only to read each harmonic's deviation there.
+    low_start: usize,
+    /// Per low order (pair of slots), the shafts (indices into the
+    /// revolution lengths) it is a harmonic of.
+    low_shafts: Vec<Vec<usize>>,
+    /// Per low order, the highest harmonic number it is of those shafts.
+    low_shaft_harmonic: Vec<f64>,
+    /// `sum w^2 / (sum w)^2` of the fit's weights: a coefficient's variance
+    /// over the residual's weighted mean power (white residual, nearly
+    /// orthogonal basis).
+    coef_variance_factor: f64,
+    /// The right-hand side `B^H W z` of the last fit (for its residual).
+    rhs: Vec<Complex<f64>>,
     lowpass: BoxCascade,
     /// `exp(i 2 pi q_p (theta_m - theta_0))`, row `p`, `orders.len() * m`.
     basis: Vec<Complex<f64>>,
@@ -282,29 +342,51 @@ impl NonSyncFilter {
         // lower ones; the band signal has nothing there.
         let q_max = Self::max_order(box_rev).min(0.5 / max_step_rev);
         let mut sync: Vec<f64> = Vec::new();
-        for &l in shaft_revs {
+        let mut low: Vec<(f64, Vec<usize>, f64)> = Vec::new();
+        let same = |a: f64, b: f64| (a - b).abs() < 1e-9 * b.abs();
+        for (shaft, &l) in shaft_revs.iter().enumerate() {
             if !(l.is_finite() && l > 0.0 && l < 0.5 * span_rev) {
                 continue;
             }
-            let mut k = MIN_FITTED_SHAFT_ORDER;
+            let mut k = 1.0;
             while k / l <= q_max {
-                if k / l >= MIN_FITTED_INPUT_ORDER {
-                    sync.push(k / l);
+                let q = k / l;
+                if k >= MIN_FITTED_SHAFT_ORDER && q >= MIN_FITTED_INPUT_ORDER {
+                    sync.push(q);
+                } else if let Some((_, owners, top)) = low.iter_mut().find(|(o, _, _)| same(*o, q))
+                {
+                    owners.push(shaft);
+                    *top = top.max(k);
+                } else {
+                    low.push((q, vec![shaft], k));
                 }
                 k += 1.0;
             }
         }
         sync.sort_by(f64::total_cmp);
-        sync.dedup_by(|a, b| (*a - *b).abs() < 1e-9 * *b);
+        sync.dedup_by(|a, b| same(*a, *b));
+        // An order synchronous with one shaft and low for another is fitted.
+        low.retain(|(q, _, _)| !sync.iter().any(|s| same(*q, *s)));
+        low.sort_by(|a, b| a.0.total_cmp(&b.0));
         // The kept terms' slots (their "orders" are unused).
         let mut orders = vec![0.0; KEPT_TERMS];
-        for q in sync {
+        for &q in &sync {
             orders.push(q);
+            orders.push(-q);
+        }
+        let low_start = orders.len();
+        for (q, _, _) in &low {
+            orders.push(*q);
             orders.push(-q);
         }
         let p = orders.len();
         Self {
             orders,
+            low_start,
+            low_shaft_harmonic: low.iter().map(|(_, _, k)| *k).collect(),
+            low_shafts: low.into_iter().map(|(_, s, _)| s).collect(),
+            coef_variance_factor: 0.0,
+            rhs: vec![Complex::new(0.0, 0.0); p],
             lowpass: BoxCascade {
                 lengths_rev: vec![box_rev, box_rev],
             },
@@ -343,6 +425,8 @@ impl NonSyncFilter {
             }
         }
         let total: f64 = self.weights.iter().sum();
+        self.coef_variance_factor = self.weights.iter().map(|w| w * w).sum::<f64>()
+            / (total * total).max(f64::MIN_POSITIVE);
         // Gram G[r][c] = sum w conj(e_r) e_c into the lower triangle, then
         // its Cholesky factor in place.
         for r in 0..p {
@@ -378,28 +462,101 @@ impl NonSyncFilter {
         }
     }
 
-    /// `z` without its synchronous part, low-passed, into `out`
-    /// (`sync_free`, `prefix`, `tmp` scratch of `z`'s length).
-    fn apply(
-        &mut self,
+    /// Whether slot `r` is removed from the signal: a synchronous order.
+    fn removed(&self, r: usize) -> bool {
+        r >= KEPT_TERMS && r < self.low_start
+    }
+
+    /// `z` without its removed part (coefficients `coef` of its
+    /// [`Self::fit`]), low-passed, into `out` (`sync_free`, `prefix`,
+    /// `tmp` scratch of `z`'s length).
+    #[allow(clippy::too_many_arguments)]
+    fn subtract_and_lowpass(
+        &self,
         theta: &[f64],
         z: &[Complex<f64>],
+        coef: &[Complex<f64>],
         out: &mut [Complex<f64>],
         sync_free: &mut [Complex<f64>],
         prefix: &mut [Complex<f64>],
         tmp: &mut [Complex<f64>],
     ) {
         let m = theta.len();
-        let p = self.orders.len();
-        self.fit(z);
         sync_free.copy_from_slice(z);
-        for r in KEPT_TERMS..p {
-            let c = self.coef[r];
+        for (r, &c) in coef.iter().enumerate().filter(|(r, _)| self.removed(*r)) {
             for (s, e) in sync_free.iter_mut().zip(&self.basis[r * m..(r + 1) * m]) {
                 *s -= c * e;
             }
         }
         self.lowpass.apply(theta, sync_free, out, prefix, tmp);
+    }
+
+    /// Number of low shaft orders.
+    fn low_orders(&self) -> usize {
+        self.low_shafts.len()
+    }
+
+    /// After [`Self::fit`] of a harmonic of order `order` (its `z`'s
+    /// weighted power `z_power`, `sum w |z|^2`): the angle deviation, input
+    /// revolutions, at each low order `q` (the complex amplitude of
+    /// `exp(i 2 pi q theta)`), with its variance, into `out`. With `z =
+    /// a (1 + m + i 2 pi order d)` for a real amplitude modulation `m` and
+    /// angle deviation `d`, the terms at `+q` and `-q` over `a` are
+    /// `M + i 2 pi order D` and `conj(M) + i 2 pi order conj(D)`, so
+    /// `D = (c+ / a - conj(c- / a)) / (4 pi i order)`, free of the
+    /// amplitude modulation. The variance is the residual's weighted mean
+    /// power times [`Self::coef_variance_factor`], for both terms.
+    fn low_order_deviations(&self, order: f64, z_power: f64, out: &mut [(Complex<f64>, f64)]) {
+        let a = self.coef[0];
+        let total: f64 = self.weights.iter().sum();
+        // sum w |z - B c|^2 = sum w |z|^2 - Re(b^H c) for least squares.
+        let explained: f64 = self
+            .rhs
+            .iter()
+            .zip(&self.coef)
+            .map(|(b, c)| (b.conj() * c).re)
+            .sum();
+        let residual = ((z_power - explained) / total).max(0.0);
+        let scale = 2.0 * TAU * order;
+        let var_c = residual * self.coef_variance_factor;
+        let var = 2.0 * var_c / (a.norm_sqr() * scale * scale).max(f64::MIN_POSITIVE);
+        for (k, o) in out.iter_mut().enumerate().take(self.low_orders()) {
+            let r = self.low_start + 2 * k;
+            let (plus, minus) = (self.coef[r] / a, self.coef[r + 1] / a);
+            let d = (plus - minus.conj()) / Complex::new(0.0, scale);
+            *o = (d, var);
+        }
+    }
+
+    /// Sets the angle deviation of a demodulated harmonic `z` (order
+    /// `order`, constant term `a` of its fit) at each low order `k` to
+    /// `delta[k]` more than it is: adds `a i 2 pi order (delta e+ +
+    /// conj(delta) e-)`, the phase modulation of that size at `+-q`
+    /// ([`Self::low_order_deviations`] then reads `D + delta`; the
+    /// amplitude modulation is untouched).
+    fn shift_low_orders(
+        &self,
+        z: &mut [Complex<f64>],
+        a: Complex<f64>,
+        order: f64,
+        delta: &[Complex<f64>],
+    ) {
+        let m = z.len();
+        let scale = a * Complex::new(0.0, TAU * order);
+        for (k, d) in delta.iter().enumerate().take(self.low_orders()) {
+            if d.norm_sqr() == 0.0 {
+                continue;
+            }
+            let r = self.low_start + 2 * k;
+            let (cp, cm) = (scale * d, scale * d.conj());
+            let (ep, em) = (
+                &self.basis[r * m..(r + 1) * m],
+                &self.basis[(r + 1) * m..(r + 2) * m],
+            );
+            for ((v, p), q) in z.iter_mut().zip(ep).zip(em) {
+                *v += cp * p + cm * q;
+            }
+        }
     }
 
     /// Removes from the angle `theta` (at `times`, s) the part of its
@@ -416,7 +573,7 @@ impl NonSyncFilter {
             *d = Complex::new(a - theta[0] - rate * t, 0.0);
         }
         self.fit(scratch);
-        for r in KEPT_TERMS..p {
+        for r in (KEPT_TERMS..p).filter(|r| self.removed(*r)) {
             let c = self.coef[r];
             for (a, e) in theta.iter_mut().zip(&self.basis[r * m..(r + 1) * m]) {
                 *a -= (c * e).re;
@@ -436,6 +593,7 @@ impl NonSyncFilter {
             }
             self.coef[r] = b;
         }
+        self.rhs.copy_from_slice(&self.coef);
         // L y = b, then L^H c = y.
         for i in 0..p {
             let mut v = self.coef[i];
@@ -526,15 +684,21 @@ struct Tracked {
     /// Decimated band signal, shifted by `shift_bins` full-record bins.
     band: Vec<Complex<f64>>,
     shift_bins: usize,
+    /// Added for [`MIN_HARMONICS_PER_STAGE`]: it reads the speed at the
+    /// low shaft orders and adds nothing to the angle's average.
+    reads_low_orders_only: bool,
 }
 
 /// Refines the ridge into the angle at every sample (module docs).
-/// `shaft_revs` are the shafts' revolution lengths in input revolutions.
+/// `shaft_revs` are the shafts' revolution lengths in input revolutions;
+/// `stage_shafts[s]` the shafts (indices into `shaft_revs`) that stage
+/// `s`'s gears turn on.
 /// Returns `None` when no harmonic is strong enough.
 pub fn refine<S: AsRef<[f64]>>(
     channels: &[S],
     sample_rate_hz: f64,
     shaft_revs: &[f64],
+    stage_shafts: &[Vec<usize>],
     ridge: &Ridge,
 ) -> Option<Refined> {
     let n = channels.first()?.as_ref().len();
@@ -555,7 +719,44 @@ pub fn refine<S: AsRef<[f64]>>(
         .cloned()
         .collect();
     chosen.sort_by(|a, b| b.snr.total_cmp(&a.snr));
+    // A line where two stages' harmonics coincide (orders 75, 150 on the
+    // bench: 25 x 3 = 18.75 x 4) is one line: tracked once, under the
+    // first stage listed, and never read as one stage's speed.
+    let same_order = |a: f64, b: f64| (a - b).abs() <= 1e-9 * a.abs().max(b.abs());
+    let shared = |o: f64, stage: usize| {
+        ridge
+            .strengths
+            .iter()
+            .any(|r| r.stage != stage && same_order(r.order, o))
+    };
+    let mut seen: Vec<(usize, f64)> = Vec::new();
+    chosen.retain(|s| {
+        let dup = seen
+            .iter()
+            .any(|(c, o)| *c == s.channel && same_order(*o, s.order));
+        seen.push((s.channel, s.order));
+        !dup
+    });
+    let mut extra: Vec<HarmonicStrength> = Vec::new();
+    if chosen.len() > MAX_TRACKED {
+        // Every stage with trackable lines gets MIN_HARMONICS_PER_STAGE
+        // distinct harmonics (the strongest axis of each), so that the
+        // speed at each shaft's low orders has a stage to read it from.
+        let (top, rest) = chosen.split_at(MAX_TRACKED);
+        let mut distinct: Vec<(usize, usize)> = top.iter().map(|s| (s.stage, s.harmonic)).collect();
+        distinct.sort_unstable();
+        distinct.dedup();
+        for s in rest {
+            let have = distinct.iter().filter(|(st, _)| *st == s.stage).count();
+            if have < MIN_HARMONICS_PER_STAGE && !distinct.contains(&(s.stage, s.harmonic)) {
+                distinct.push((s.stage, s.harmonic));
+                extra.push(s.clone());
+            }
+        }
+    }
     chosen.truncate(MAX_TRACKED);
+    let readers_from = chosen.len();
+    chosen.extend(extra);
     // Bands in full-record bins.
     // The filter: the synchronous fit when the record holds enough
     // revolutions of every shaft (at the slowest ridge speed), else boxes.
@@ -581,10 +782,12 @@ pub fn refine<S: AsRef<[f64]>>(
     let keep: Vec<bool> = bands.iter().map(|&(a, b)| b > a + 2).collect();
     let mut kept = Vec::new();
     let mut kept_bands = Vec::new();
-    for ((s, b), k) in chosen.into_iter().zip(bands).zip(keep) {
+    let mut kept_readers = Vec::new();
+    for (i, ((s, b), k)) in chosen.into_iter().zip(bands).zip(keep).enumerate() {
         if k {
             kept.push(s);
             kept_bands.push(b);
+            kept_readers.push(i >= readers_from);
         }
     }
     if kept.is_empty() {
@@ -606,7 +809,9 @@ pub fn refine<S: AsRef<[f64]>>(
     let mut scratch = fft.make_scratch_vec();
     let mut tracked: Vec<Tracked> = Vec::with_capacity(kept.len());
     let mut channel_done: Vec<Option<Vec<Complex<f64>>>> = vec![None; channels.len()];
-    for (s, &(k_lo, k_hi)) in kept.iter().zip(&kept_bands) {
+    for ((s, &(k_lo, k_hi)), &reads_low_orders_only) in
+        kept.iter().zip(&kept_bands).zip(&kept_readers)
+    {
         if channel_done[s.channel].is_none() {
             let x = channels[s.channel].as_ref();
             let mean = x.iter().sum::<f64>() / n as f64;
@@ -628,6 +833,7 @@ pub fn refine<S: AsRef<[f64]>>(
             strength: s.clone(),
             band,
             shift_bins: k_lo,
+            reads_low_orders_only,
         });
     }
 
@@ -646,12 +852,12 @@ pub fn refine<S: AsRef<[f64]>>(
     // speed it up (a ramp's coarse error is well under this).
     let max_step_rev = theta.windows(2).map(|w| w[1] - w[0]).fold(0.0f64, f64::max) * STEP_ROOM;
     let mut filter = if use_fit {
-        AngleFilter::Fit(NonSyncFilter::new(
+        AngleFilter::Fit(Box::new(NonSyncFilter::new(
             shaft_revs,
             theta[m_used - 1],
             max_step_rev,
             m_used,
-        ))
+        )))
     } else {
         let mut lengths: Vec<f64> = shaft_revs
             .iter()
@@ -666,7 +872,51 @@ pub fn refine<S: AsRef<[f64]>>(
     };
 
     let zero = Complex::new(0.0, 0.0);
-    let mut z = vec![zero; m_used];
+    let mut demodulated = vec![vec![zero; m_used]; tracked.len()];
+    let n_terms = match &filter {
+        AngleFilter::Fit(f) => f.orders.len(),
+        AngleFilter::Boxes(_) => 0,
+    };
+    let n_low = match &filter {
+        AngleFilter::Fit(f) => f.low_orders(),
+        AngleFilter::Boxes(_) => 0,
+    };
+    let mut coefs = vec![vec![zero; n_terms]; tracked.len()];
+    // Per tracked harmonic and low order: whether its deviation there is
+    // replaced by the speed read from the other stages: at a shaft's
+    // first and second orders, when its stage has a gear on that shaft
+    // (the deviation holds the gear's eccentricity, not only speed). A
+    // line two stages share is replaced at every such order.
+    let replaced: Vec<Vec<bool>> = tracked
+        .iter()
+        .map(|t| {
+            let on_shafts = stage_shafts.get(t.strength.stage);
+            let is_shared = shared(t.strength.order, t.strength.stage);
+            (0..n_low)
+                .map(|k| {
+                    let owners = match &filter {
+                        AngleFilter::Fit(f) => f.low_shafts[k].as_slice(),
+                        AngleFilter::Boxes(_) => &[],
+                    };
+                    let eccentricity_order = match &filter {
+                        AngleFilter::Fit(f) => {
+                            f.low_shaft_harmonic[k] <= SUBSTITUTED_SHAFT_ORDERS as f64
+                        }
+                        AngleFilter::Boxes(_) => false,
+                    };
+                    eccentricity_order
+                        && (is_shared
+                            || on_shafts.is_none_or(|sh| sh.iter().any(|x| owners.contains(x))))
+                })
+                .collect()
+        })
+        .collect();
+    let mut deviations = vec![vec![(zero, 0.0); n_low]; tracked.len()];
+    let mut speed_reading = vec![(zero, 0.0); n_low];
+    let mut delta = vec![zero; n_low];
+    // The low orders' substitution starts once the deviations are read
+    // linearly (`LINEAR_STEP_REV`).
+    let mut substitute = false;
     let mut zf = vec![zero; m_used];
     let mut prefix = vec![zero; m_used];
     let mut tmp = vec![zero; m_used];
@@ -685,8 +935,14 @@ pub fn refine<S: AsRef<[f64]>>(
         num.iter_mut().for_each(|v| *v = 0.0);
         den.iter_mut().for_each(|v| *v = 0.0);
         let admit = it.max(min_h);
-        for t in tracked.iter().filter(|t| t.strength.harmonic <= admit) {
+        // Pass 1: every admitted harmonic demodulated by the current angle
+        // and fitted, with its angle deviation at each low shaft order.
+        for (i, t) in tracked.iter().enumerate() {
+            if t.strength.harmonic > admit {
+                continue;
+            }
             let o = t.strength.order;
+            let z = &mut demodulated[i];
             for m in 0..m_used {
                 // Phase of the shift exp(i 2 pi k0 m / M), exact in integers.
                 let shift =
@@ -696,13 +952,72 @@ pub fn refine<S: AsRef<[f64]>>(
                 let (sn, cs) = cyc.sin_cos();
                 z[m] = t.band[m] * Complex::new(cs, sn);
             }
+            if let AngleFilter::Fit(f) = &mut filter {
+                f.fit(z);
+                coefs[i].copy_from_slice(&f.coef);
+                if n_low > 0 {
+                    let z_power: f64 = z
+                        .iter()
+                        .zip(&f.weights)
+                        .map(|(v, w)| w * v.norm_sqr())
+                        .sum();
+                    f.low_order_deviations(o, z_power, &mut deviations[i]);
+                }
+            }
+        }
+        // The speed at a low order of a shaft is read from the stages with
+        // no gear on it (inverse-variance mean of their harmonics); each
+        // other harmonic's deviation there is set to it.
+        speed_reading.iter_mut().for_each(|c| *c = (zero, 0.0));
+        for (i, t) in tracked.iter().enumerate() {
+            if t.strength.harmonic > admit {
+                continue;
+            }
+            for (k, c) in speed_reading.iter_mut().enumerate() {
+                let (d, v) = deviations[i][k];
+                if !replaced[i][k]
+                    && v > 0.0
+                    && v.is_finite()
+                    && d.re.is_finite()
+                    && d.im.is_finite()
+                {
+                    c.0 += d / v;
+                    c.1 += 1.0 / v;
+                }
+            }
+        }
+        // Pass 2: the removed part subtracted, the rest low-passed, and
+        // the harmonics' angle increments combined.
+        for (i, t) in tracked.iter().enumerate() {
+            if t.strength.harmonic > admit || t.reads_low_orders_only {
+                continue;
+            }
+            let o = t.strength.order;
+            let z = &mut demodulated[i];
             match &mut filter {
                 AngleFilter::Fit(f) => {
-                    f.apply(&theta, &z, &mut zf, &mut sync_free, &mut prefix, &mut tmp)
+                    for (k, d) in delta.iter_mut().enumerate() {
+                        let (sum, w) = speed_reading[k];
+                        *d = if substitute && replaced[i][k] && w > 0.0 {
+                            sum / w - deviations[i][k].0
+                        } else {
+                            zero
+                        };
+                    }
+                    f.shift_low_orders(z, coefs[i][0], o, &delta);
+                    f.subtract_and_lowpass(
+                        &theta,
+                        z,
+                        &coefs[i],
+                        &mut zf,
+                        &mut sync_free,
+                        &mut prefix,
+                        &mut tmp,
+                    )
                 }
                 AngleFilter::Boxes(b) => {
-                    b.apply(&theta, &z, &mut zf, &mut prefix, &mut tmp);
-                    sync_free.copy_from_slice(&z);
+                    b.apply(&theta, z, &mut zf, &mut prefix, &mut tmp);
+                    sync_free.copy_from_slice(z);
                 }
             }
             // Noise power: what the filter left out of the synchronous-free part.
@@ -741,6 +1056,9 @@ pub fn refine<S: AsRef<[f64]>>(
         }
         if it >= MIN_ITERATIONS.max(max_h) && max_step < ANGLE_TOLERANCE_REV {
             break;
+        }
+        if it >= max_h && max_step < LINEAR_STEP_REV {
+            substitute = true;
         }
     }
 

@@ -1227,11 +1227,40 @@ fn wobble_false_alarms_with_the_true_angle() {
         _ => (12, Confounders::NONE),
     };
     let gb = gearbox();
-    let row = healthy_row("wobble", c, WOBBLE, true);
-    let base = FAST_SEED + check * ROW_SEED_STRIDE;
+    // `GF_ROW` (with `GF_SEEDS`, comma-separated): those recordings of a
+    // row of the rates table instead, e.g. the false alarms
+    // `explain_false_alarms` listed.
+    let (row, seeds): (Row, Vec<u64>) = match std::env::var("GF_ROW") {
+        Ok(name) => {
+            let (row, base) = named_row(&name);
+            let seeds = std::env::var("GF_SEEDS")
+                .map(|s| s.split(',').filter_map(|v| v.trim().parse().ok()).collect())
+                .unwrap_or_else(|_| (base..base + rates_n(200)).collect());
+            (row, seeds)
+        }
+        Err(_) => {
+            let base = FAST_SEED + check * ROW_SEED_STRIDE;
+            (
+                healthy_row("wobble", c, WOBBLE, true),
+                (base..base + FAST_N_HEALTHY).collect(),
+            )
+        }
+    };
     let (mut tracked, mut truth, mut steady_fa) = (0, 0, 0);
-    for seed in base..base + FAST_N_HEALTHY {
-        let options = row_options(&row, seed);
+    for &seed in &seeds {
+        let mut options = row_options(&row, seed);
+        for off in std::env::var("GF_OFF").unwrap_or_default().split(',') {
+            let c = &mut options.confounders;
+            match off {
+                "mains" => c.mains = false,
+                "ecc" => c.eccentricity = false,
+                "knocks" => c.knocks = false,
+                "bearing" => c.bearing = false,
+                "drift" => c.dc_drift = false,
+                "pink" => c.pink_noise = false,
+                _ => {}
+            }
+        }
         let g = generate(&gb, &options, seed);
         let angle = true_angle_rev(&g);
         let n = angle.len();
@@ -1365,8 +1394,11 @@ fn wobble_false_alarms_with_the_true_angle() {
         );
     }
     println!(
-        "{} of {FAST_N_HEALTHY} FAULT at constant speed, {} with the true angle, {} with the tracker",
-        steady_fa, truth, tracked
+        "{} of {} FAULT at constant speed, {} with the true angle, {} with the tracker",
+        steady_fa,
+        seeds.len(),
+        truth,
+        tracked
     );
 }
 

@@ -281,6 +281,54 @@ fn wobble_at_a_shaft_rate_below_the_input_rate_is_tracked() {
     );
 }
 
+#[test]
+fn eccentricity_of_one_stage_is_not_read_as_speed() {
+    // Gear 4's eccentricity phase-modulates stage 2's mesh at the output
+    // shaft's rate (0.3125 input orders, below the input rate: an order the
+    // tracker follows as speed). Stage 1 has no gear on the output shaft,
+    // so the speed there is read from it (module docs of
+    // `gearfault::tracking::phase`, SUBSTITUTED_SHAFT_ORDERS); averaged
+    // over both stages, as before, the estimate took about stage 2's
+    // share of the eccentricity. The wobble (a speed change both stages
+    // see) is still followed.
+    let law = AngleLaw::Wobble {
+        mean_rpm: 35.0,
+        rel: 0.01,
+        freq_hz: 0.1,
+    };
+    let mut s = Synth::new(law, 29);
+    // 0.05 rad of the mesh fundamental.
+    s.gear4_eccentricity_cycles = 0.05 / std::f64::consts::TAU;
+    let p = estimate(&s);
+    // The eccentricity in input revolutions: stage-2 cycles over its order.
+    let eccentricity_rev = s.gear4_eccentricity_cycles / tracking_support::STAGE_ORDERS[1];
+    // The estimate's error at the output shaft's rate (Hann-weighted
+    // projection over the record, peak amplitude).
+    let n = s.samples();
+    let (mut acc, mut weight) = (rustfft::num_complex::Complex64::new(0.0, 0.0), 0.0);
+    for (k, est) in p.angle_rev.iter().enumerate() {
+        let t = k as f64 / s.fs_hz;
+        let truth = law.angle_rev(t);
+        let w = (std::f64::consts::PI * k as f64 / n as f64).sin().powi(2);
+        let ph = std::f64::consts::TAU * tracking_support::OUTPUT_ORDER * truth;
+        acc += rustfft::num_complex::Complex64::from_polar(w * (est - truth), -ph);
+        weight += w;
+    }
+    let error_rev = 2.0 * acc.norm() / weight;
+    let (inner, _) = errors(&law, &p, s.duration_s);
+    eprintln!(
+        "error at the output rate {error_rev:.2e} rev of the eccentricity's {eccentricity_rev:.2e}; speed rms {inner:.2e}"
+    );
+    // Measured: 1.6e-5 of 4.2e-4 rev (4 %); averaged over both stages,
+    // as before the substitution, 2.2e-4 (52 %).
+    assert!(
+        error_rev < 0.15 * eccentricity_rev,
+        "the estimate followed {error_rev:.2e} of {eccentricity_rev:.2e} rev"
+    );
+    assert!(p.varies);
+    assert!(inner < SPEED_REL_RMS_TOL, "speed rms {inner:.2e}");
+}
+
 /// Diagnostic: the estimate's speed error on one wobble
 /// (`GF_PROBE_HZ`, `GF_PROBE_REL`, `GF_PROBE_NOISE`, `GF_PROBE_RPM`), printed.
 #[test]

@@ -12,6 +12,8 @@ use std::f64::consts::TAU;
 pub const STAGE_ORDERS: [f64; 2] = [25.0, 25.0 * 45.0 / 60.0];
 /// Intermediate shaft order (gear 3's shaft).
 pub const INTERMEDIATE_ORDER: f64 = 25.0 / 60.0;
+/// Output shaft order (gear 4's shaft).
+pub const OUTPUT_ORDER: f64 = 25.0 / 60.0 * 45.0 / 60.0;
 /// Teeth of gear 3.
 pub const GEAR3_TEETH: f64 = 45.0;
 /// Sample rate of the bench, Hz.
@@ -87,6 +89,10 @@ pub struct Synth {
     /// one-tooth raised cosine once per intermediate turn, peak gain
     /// `1 + am_depth`); 0: none.
     pub am_depth: f64,
+    /// Eccentricity of gear 4: peak phase modulation of stage 2's mesh at
+    /// the output shaft's rate, in stage-2 mesh cycles (stage 1 has no
+    /// gear on that shaft and does not see it); 0: none.
+    pub gear4_eccentricity_cycles: f64,
     /// Harmonics per stage.
     pub harmonics: usize,
     pub axes: usize,
@@ -102,6 +108,7 @@ impl Synth {
             noise_rms: 0.5,
             phase_pulse_cycles: 0.0,
             am_depth: 0.0,
+            gear4_eccentricity_cycles: 0.0,
             harmonics: 4,
             axes: 3,
             seed,
@@ -147,7 +154,13 @@ impl Synth {
                         let theta = self.law.angle_rev(t);
                         let mut v = 0.0;
                         for (s, &o) in STAGE_ORDERS.iter().enumerate() {
-                            let te = if s == 1 { self.pulse(theta) } else { 0.0 };
+                            let te = if s == 1 {
+                                self.pulse(theta)
+                                    + self.gear4_eccentricity_cycles
+                                        * (TAU * OUTPUT_ORDER * theta).sin()
+                            } else {
+                                0.0
+                            };
                             let am = if s == 1 && self.am_depth != 0.0 {
                                 1.0 + self.am_depth * Self::bump(theta)
                             } else {
