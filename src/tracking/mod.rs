@@ -73,7 +73,9 @@
 //! a third): when a recording is resampled they shrink in the resampled
 //! signal, and the time-domain kinds (the TSA, reported, and the
 //! demodulation, fused) see less of them. The estimate's own error lives in the same
-//! band: what the tracker follows of noise, knocks and eccentricity is
+//! band: what the tracker follows of noise, knocks and the intermediate
+//! shaft's eccentricity (the other shafts' is read from a stage without
+//! a gear there, above) is
 //! written into the resampled signal as phase modulation of every carrier
 //! within about one input order, so the comb does not read that band of
 //! a recording resampled to an estimate
