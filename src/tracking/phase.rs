@@ -313,6 +313,10 @@ struct NonSyncFilter {
     lowpass: BoxCascade,
     /// `exp(i 2 pi q_p (theta_m - theta_0))`, row `p`, `orders.len() * m`.
     basis: Vec<Complex<f64>>,
+    /// The basis times [`Self::weights`], same layout.
+    weighted_basis: Vec<Complex<f64>>,
+    /// Scratch of [`Self::prepare`]: which Gram entries are filled.
+    gram_done: Vec<bool>,
     /// Trapezoid weights of the angle grid (the fit is over angle) times a
     /// `sin^2` (Hann) taper over the record: a non-synchronous component
     /// leaks onto a synchronous term only through the Hann window's
@@ -391,6 +395,8 @@ impl NonSyncFilter {
                 lengths_rev: vec![box_rev, box_rev],
             },
             basis: vec![Complex::new(0.0, 0.0); p * m],
+            weighted_basis: vec![Complex::new(0.0, 0.0); p * m],
+            gram_done: vec![false; p * p],
             weights: vec![0.0; m],
             chol: vec![Complex::new(0.0, 0.0); p * p],
             coef: vec![Complex::new(0.0, 0.0); p],
@@ -412,7 +418,16 @@ impl NonSyncFilter {
             self.weights[j] = 0.5 * (hi - lo) * taper;
         }
         for (row, &q) in self.orders.iter().enumerate() {
-            let out = &mut self.basis[row * m..(row + 1) * m];
+            let (done, out) = self.basis.split_at_mut(row * m);
+            let out = &mut out[..m];
+            if row >= KEPT_TERMS && Self::partner(row) < row {
+                // The -q row is the conjugate of the +q row before it.
+                let plus = &done[(row - 1) * m..];
+                for (e, p) in out.iter_mut().zip(plus) {
+                    *e = p.conj();
+                }
+                continue;
+            }
             for (e, &a) in out.iter_mut().zip(theta) {
                 *e = if row < KEPT_TERMS {
                     // 1, u, u^2 of u in [-1/2, 1/2] over the record.
@@ -424,26 +439,52 @@ impl NonSyncFilter {
                 };
             }
         }
+        for row in 0..p {
+            let (b, wb) = (
+                &self.basis[row * m..(row + 1) * m],
+                &mut self.weighted_basis[row * m..(row + 1) * m],
+            );
+            for ((o, e), &w) in wb.iter_mut().zip(b).zip(&self.weights) {
+                *o = e * w;
+            }
+        }
         let total: f64 = self.weights.iter().sum();
         self.coef_variance_factor = self.weights.iter().map(|w| w * w).sum::<f64>()
             / (total * total).max(f64::MIN_POSITIVE);
         // Gram G[r][c] = sum w conj(e_r) e_c into the lower triangle, then
-        // its Cholesky factor in place.
+        // its Cholesky factor in place. With partners r', c' (the rows of
+        // the opposite orders; a polynomial row is its own), G[r'][c'] =
+        // conj(G[r][c]), so about half the entries are copies.
+        self.gram_done.iter_mut().for_each(|d| *d = false);
         for r in 0..p {
             for c in 0..=r {
+                if self.gram_done[r * p + c] {
+                    continue;
+                }
                 let (er, ec) = (
-                    &self.basis[r * m..(r + 1) * m],
+                    &self.weighted_basis[r * m..(r + 1) * m],
                     &self.basis[c * m..(c + 1) * m],
                 );
                 let mut g = Complex::new(0.0, 0.0);
-                for ((a, b), &w) in er.iter().zip(ec).zip(&self.weights) {
-                    g += a.conj() * b * w;
-                }
-                if r == c {
-                    g += SYNC_FIT_RIDGE * total;
+                for (a, b) in er.iter().zip(ec) {
+                    g += a.conj() * b;
                 }
                 self.chol[r * p + c] = g;
+                self.gram_done[r * p + c] = true;
+                let (pr, pc) = (Self::partner(r), Self::partner(c));
+                // The mirror entry in the lower triangle: (pr, pc) holds
+                // conj(g); if above the diagonal, (pc, pr) holds g.
+                let (idx, v) = if pc <= pr {
+                    (pr * p + pc, g.conj())
+                } else {
+                    (pc * p + pr, g)
+                };
+                self.chol[idx] = v;
+                self.gram_done[idx] = true;
             }
+        }
+        for r in 0..p {
+            self.chol[r * p + r] += SYNC_FIT_RIDGE * total;
         }
         for j in 0..p {
             let mut d = self.chol[j * p + j].re;
@@ -459,6 +500,18 @@ impl NonSyncFilter {
                 }
                 self.chol[i * p + j] = v / d;
             }
+        }
+    }
+
+    /// The slot of the opposite order to slot `r` (a kept polynomial term
+    /// is its own): orders come in `+q, -q` pairs after [`KEPT_TERMS`].
+    fn partner(r: usize) -> usize {
+        if r < KEPT_TERMS {
+            r
+        } else if (r - KEPT_TERMS).is_multiple_of(2) {
+            r + 1
+        } else {
+            r - 1
         }
     }
 
@@ -586,10 +639,10 @@ impl NonSyncFilter {
         let m = z.len();
         let p = self.orders.len();
         for r in 0..p {
-            let er = &self.basis[r * m..(r + 1) * m];
+            let er = &self.weighted_basis[r * m..(r + 1) * m];
             let mut b = Complex::new(0.0, 0.0);
-            for ((e, v), &w) in er.iter().zip(z).zip(&self.weights) {
-                b += e.conj() * v * w;
+            for (e, v) in er.iter().zip(z) {
+                b += e.conj() * v;
             }
             self.coef[r] = b;
         }
@@ -1101,4 +1154,88 @@ pub fn refine<S: AsRef<[f64]>>(
         harmonics_used: tracked.len(),
         iterations,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A slightly uneven angle grid over `span_rev` (a speed wobble).
+    fn grid(m: usize, span_rev: f64) -> Vec<f64> {
+        (0..m)
+            .map(|j| {
+                let u = j as f64 / (m - 1) as f64;
+                span_rev * (u + 0.003 * (TAU * 2.7 * u).sin())
+            })
+            .collect()
+    }
+
+    /// The bench's shafts: input, intermediate (60/25) and output
+    /// (60/25 * 60/45), in input revolutions.
+    const BENCH_SHAFT_REVS: [f64; 3] = [1.0, 2.4, 3.2];
+
+    #[test]
+    fn factored_gram_matches_the_direct_sum() {
+        let (m, span) = (600, 29.0);
+        let theta = grid(m, span);
+        let mut f = NonSyncFilter::new(&BENCH_SHAFT_REVS, span, span / m as f64, m);
+        f.prepare(&theta);
+        let p = f.orders.len();
+        assert!(f.low_orders() > 0 && p > f.low_start + 2);
+        let total: f64 = f.weights.iter().sum();
+        let mut worst = 0.0f64;
+        for r in 0..p {
+            for c in 0..=r {
+                // Direct: sum w conj(e_r) e_c, from the basis itself.
+                let mut g = Complex::new(0.0, 0.0);
+                for j in 0..m {
+                    g += f.basis[r * m + j].conj() * f.basis[c * m + j] * f.weights[j];
+                }
+                if r == c {
+                    g += SYNC_FIT_RIDGE * total;
+                }
+                // Factored: (L L^H)[r][c].
+                let mut h = Complex::new(0.0, 0.0);
+                for k in 0..=c {
+                    h += f.chol[r * p + k] * f.chol[c * p + k].conj();
+                }
+                worst = worst.max((g - h).norm() / total);
+            }
+        }
+        assert!(
+            worst < 1e-10,
+            "largest Gram mismatch {worst:.2e} of the total weight"
+        );
+        // The -q rows are the conjugates of the +q rows.
+        for r in (KEPT_TERMS..p).step_by(2) {
+            assert!((f.orders[r] + f.orders[r + 1]).abs() < 1e-12);
+            let e = f.basis[r * m + m / 3];
+            let c = (TAU * f.orders[r] * (theta[m / 3] - theta[0])).sin_cos();
+            assert!((e - Complex::new(c.1, c.0)).norm() < 1e-9);
+            assert!((f.basis[(r + 1) * m + m / 3] - e.conj()).norm() < 1e-15);
+        }
+    }
+
+    #[test]
+    fn fit_recovers_a_combination_of_its_basis() {
+        let (m, span) = (600, 29.0);
+        let theta = grid(m, span);
+        let mut f = NonSyncFilter::new(&BENCH_SHAFT_REVS, span, span / m as f64, m);
+        f.prepare(&theta);
+        let p = f.orders.len();
+        let truth: Vec<Complex<f64>> = (0..p)
+            .map(|r| Complex::new((r as f64 * 0.37).sin(), (r as f64 * 0.91).cos()) * 0.1)
+            .collect();
+        let z: Vec<Complex<f64>> = (0..m)
+            .map(|j| (0..p).map(|r| truth[r] * f.basis[r * m + j]).sum())
+            .collect();
+        f.fit(&z);
+        for (r, (c, t)) in f.coef.iter().zip(&truth).enumerate() {
+            assert!(
+                (c - t).norm() < 1e-6,
+                "slot {r} (order {}): {c} vs {t}",
+                f.orders[r]
+            );
+        }
+    }
 }
