@@ -1115,7 +1115,12 @@ pub fn refine<S: AsRef<[f64]>>(
         }
     }
 
-    // Speed on the decimated grid (central differences).
+    // Speed on the decimated grid (central differences). On the coarsest
+    // grid (0.39 s) these read a 0.36 Hz wobble 13 % low (`sin w / w`);
+    // the angle spline's derivative (0.3 % low) was tried and not kept:
+    // it passes the estimate's noise above the tracked band, which the
+    // difference attenuates, so constant-speed recordings read as varying
+    // (tests/suite/tracking_estimate.rs `constant_speed_is_not_varying`).
     let curve_rpm: Vec<f64> = (0..m_used)
         .map(|m| {
             let (a, b) = (m.saturating_sub(1), (m + 1).min(m_used - 1));
