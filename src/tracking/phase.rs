@@ -124,8 +124,10 @@ pub const MIN_FITTED_INPUT_ORDER: f64 = 1.0;
 /// without). A refinement that converges slowly never gets there and
 /// keeps the average of every stage: a 1 % wobble at the output shaft's
 /// second order still corrects by 2e-4 rev at the last of
-/// [`MAX_ITERATIONS`] (tests/suite/tracking_estimate.rs, its speed error
-/// 1.1e-3 rms with or without the substitution). With 1e-3 instead, the
+/// [`MAX_ITERATIONS`] (tests/suite/tracking_estimate.rs `probe_wobble`;
+/// the step is at the first points beside the extrapolated end, the
+/// wobble's own part 3e-6 rev; its speed error, 1.1e-3 rms, is the speed
+/// curve's central difference, below). With 1e-3 instead, the
 /// generator's healthy recordings with every confounder and a wobble gave
 /// 1.5 % false alarms against 1.0 % (N = 200).
 pub const LINEAR_STEP_REV: f64 = 1e-4;
@@ -308,6 +310,8 @@ struct NonSyncFilter {
     /// over the residual's weighted mean power (white residual, nearly
     /// orthogonal basis).
     coef_variance_factor: f64,
+    /// `sum w` of [`Self::weights`] (input revolutions).
+    total_weight: f64,
     /// The right-hand side `B^H W z` of the last fit (for its residual).
     rhs: Vec<Complex<f64>>,
     lowpass: BoxCascade,
@@ -315,8 +319,6 @@ struct NonSyncFilter {
     basis: Vec<Complex<f64>>,
     /// The basis times [`Self::weights`], same layout.
     weighted_basis: Vec<Complex<f64>>,
-    /// Scratch of [`Self::prepare`]: which Gram entries are filled.
-    gram_done: Vec<bool>,
     /// Trapezoid weights of the angle grid (the fit is over angle) times a
     /// `sin^2` (Hann) taper over the record: a non-synchronous component
     /// leaks onto a synchronous term only through the Hann window's
@@ -347,7 +349,6 @@ impl NonSyncFilter {
         let q_max = Self::max_order(box_rev).min(0.5 / max_step_rev);
         let mut sync: Vec<f64> = Vec::new();
         let mut low: Vec<(f64, Vec<usize>, f64)> = Vec::new();
-        let same = |a: f64, b: f64| (a - b).abs() < 1e-9 * b.abs();
         for (shaft, &l) in shaft_revs.iter().enumerate() {
             if !(l.is_finite() && l > 0.0 && l < 0.5 * span_rev) {
                 continue;
@@ -357,7 +358,8 @@ impl NonSyncFilter {
                 let q = k / l;
                 if k >= MIN_FITTED_SHAFT_ORDER && q >= MIN_FITTED_INPUT_ORDER {
                     sync.push(q);
-                } else if let Some((_, owners, top)) = low.iter_mut().find(|(o, _, _)| same(*o, q))
+                } else if let Some((_, owners, top)) =
+                    low.iter_mut().find(|(o, _, _)| same_order(*o, q))
                 {
                     owners.push(shaft);
                     *top = top.max(k);
@@ -368,9 +370,9 @@ impl NonSyncFilter {
             }
         }
         sync.sort_by(f64::total_cmp);
-        sync.dedup_by(|a, b| same(*a, *b));
+        sync.dedup_by(|a, b| same_order(*a, *b));
         // An order synchronous with one shaft and low for another is fitted.
-        low.retain(|(q, _, _)| !sync.iter().any(|s| same(*q, *s)));
+        low.retain(|(q, _, _)| !sync.iter().any(|s| same_order(*q, *s)));
         low.sort_by(|a, b| a.0.total_cmp(&b.0));
         // The kept terms' slots (their "orders" are unused).
         let mut orders = vec![0.0; KEPT_TERMS];
@@ -390,13 +392,13 @@ impl NonSyncFilter {
             low_shaft_harmonic: low.iter().map(|(_, _, k)| *k).collect(),
             low_shafts: low.into_iter().map(|(_, s, _)| s).collect(),
             coef_variance_factor: 0.0,
+            total_weight: 0.0,
             rhs: vec![Complex::new(0.0, 0.0); p],
             lowpass: BoxCascade {
                 lengths_rev: vec![box_rev, box_rev],
             },
             basis: vec![Complex::new(0.0, 0.0); p * m],
             weighted_basis: vec![Complex::new(0.0, 0.0); p * m],
-            gram_done: vec![false; p * p],
             weights: vec![0.0; m],
             chol: vec![Complex::new(0.0, 0.0); p * p],
             coef: vec![Complex::new(0.0, 0.0); p],
@@ -449,16 +451,25 @@ impl NonSyncFilter {
             }
         }
         let total: f64 = self.weights.iter().sum();
+        self.total_weight = total;
         self.coef_variance_factor = self.weights.iter().map(|w| w * w).sum::<f64>()
             / (total * total).max(f64::MIN_POSITIVE);
         // Gram G[r][c] = sum w conj(e_r) e_c into the lower triangle, then
         // its Cholesky factor in place. With partners r', c' (the rows of
         // the opposite orders; a polynomial row is its own), G[r'][c'] =
-        // conj(G[r][c]), so about half the entries are copies.
-        self.gram_done.iter_mut().for_each(|d| *d = false);
+        // conj(G[r][c]), so about half the entries are copies: an entry
+        // whose mirror comes first (row-major) was written with it.
         for r in 0..p {
             for c in 0..=r {
-                if self.gram_done[r * p + c] {
+                let (pr, pc) = (Self::partner(r), Self::partner(c));
+                // The mirror entry in the lower triangle: (pr, pc) holds
+                // conj(g); if above the diagonal, (pc, pr) holds g.
+                let (mirror, conjugated) = if pc <= pr {
+                    (pr * p + pc, true)
+                } else {
+                    (pc * p + pr, false)
+                };
+                if mirror < r * p + c {
                     continue;
                 }
                 let (er, ec) = (
@@ -470,17 +481,7 @@ impl NonSyncFilter {
                     g += a.conj() * b;
                 }
                 self.chol[r * p + c] = g;
-                self.gram_done[r * p + c] = true;
-                let (pr, pc) = (Self::partner(r), Self::partner(c));
-                // The mirror entry in the lower triangle: (pr, pc) holds
-                // conj(g); if above the diagonal, (pc, pr) holds g.
-                let (idx, v) = if pc <= pr {
-                    (pr * p + pc, g.conj())
-                } else {
-                    (pc * p + pr, g)
-                };
-                self.chol[idx] = v;
-                self.gram_done[idx] = true;
+                self.chol[mirror] = if conjugated { g.conj() } else { g };
             }
         }
         for r in 0..p {
@@ -561,7 +562,7 @@ impl NonSyncFilter {
     /// power times [`Self::coef_variance_factor`], for both terms.
     fn low_order_deviations(&self, order: f64, z_power: f64, out: &mut [(Complex<f64>, f64)]) {
         let a = self.coef[0];
-        let total: f64 = self.weights.iter().sum();
+        let total = self.total_weight;
         // sum w |z - B c|^2 = sum w |z|^2 - Re(b^H c) for least squares.
         let explained: f64 = self
             .rhs
@@ -663,6 +664,12 @@ impl NonSyncFilter {
             self.coef[i] = v / self.chol[i * p + i].re;
         }
     }
+}
+
+/// Whether two orders (any unit, the same for both) are the same up to
+/// round-off of their ratios of tooth counts (relative 1e-9).
+fn same_order(a: f64, b: f64) -> bool {
+    (a - b).abs() <= 1e-9 * a.abs().max(b.abs())
 }
 
 /// Replaces the angle within [`EDGE_REV`] of either end by the
@@ -775,7 +782,6 @@ pub fn refine<S: AsRef<[f64]>>(
     // A line where two stages' harmonics coincide (orders 75, 150 on the
     // bench: 25 x 3 = 18.75 x 4) is one line: tracked once, under the
     // first stage listed, and never read as one stage's speed.
-    let same_order = |a: f64, b: f64| (a - b).abs() <= 1e-9 * a.abs().max(b.abs());
     let shared = |o: f64, stage: usize| {
         ridge
             .strengths
@@ -930,10 +936,11 @@ pub fn refine<S: AsRef<[f64]>>(
         AngleFilter::Fit(f) => f.orders.len(),
         AngleFilter::Boxes(_) => 0,
     };
-    let n_low = match &filter {
-        AngleFilter::Fit(f) => f.low_orders(),
-        AngleFilter::Boxes(_) => 0,
+    let (low_shafts, low_shaft_harmonic): (&[Vec<usize>], &[f64]) = match &filter {
+        AngleFilter::Fit(f) => (&f.low_shafts, &f.low_shaft_harmonic),
+        AngleFilter::Boxes(_) => (&[], &[]),
     };
+    let n_low = low_shafts.len();
     let mut coefs = vec![vec![zero; n_terms]; tracked.len()];
     // Per tracked harmonic and low order: whether its deviation there is
     // replaced by the speed read from the other stages: at a shaft's
@@ -945,19 +952,11 @@ pub fn refine<S: AsRef<[f64]>>(
         .map(|t| {
             let on_shafts = stage_shafts.get(t.strength.stage);
             let is_shared = shared(t.strength.order, t.strength.stage);
-            (0..n_low)
-                .map(|k| {
-                    let owners = match &filter {
-                        AngleFilter::Fit(f) => f.low_shafts[k].as_slice(),
-                        AngleFilter::Boxes(_) => &[],
-                    };
-                    let eccentricity_order = match &filter {
-                        AngleFilter::Fit(f) => {
-                            f.low_shaft_harmonic[k] <= SUBSTITUTED_SHAFT_ORDERS as f64
-                        }
-                        AngleFilter::Boxes(_) => false,
-                    };
-                    eccentricity_order
+            low_shafts
+                .iter()
+                .zip(low_shaft_harmonic)
+                .map(|(owners, &k)| {
+                    k <= SUBSTITUTED_SHAFT_ORDERS as f64
                         && (is_shared
                             || on_shafts.is_none_or(|sh| sh.iter().any(|x| owners.contains(x))))
                 })
@@ -1179,13 +1178,19 @@ mod tests {
     /// (60/25 * 60/45), in input revolutions.
     const BENCH_SHAFT_REVS: [f64; 3] = [1.0, 2.4, 3.2];
 
-    #[test]
-    fn factored_gram_matches_the_direct_sum() {
+    /// The bench's filter prepared on [`grid`]: 600 points over 29 rev.
+    fn prepared() -> (NonSyncFilter, Vec<f64>) {
         let (m, span) = (600, 29.0);
         let theta = grid(m, span);
         let mut f = NonSyncFilter::new(&BENCH_SHAFT_REVS, span, span / m as f64, m);
         f.prepare(&theta);
-        let p = f.orders.len();
+        (f, theta)
+    }
+
+    #[test]
+    fn factored_gram_matches_the_direct_sum() {
+        let (f, theta) = prepared();
+        let (m, p) = (theta.len(), f.orders.len());
         assert!(f.low_orders() > 0 && p > f.low_start + 2);
         let total: f64 = f.weights.iter().sum();
         let mut worst = 0.0f64;
@@ -1223,11 +1228,8 @@ mod tests {
 
     #[test]
     fn fit_recovers_a_combination_of_its_basis() {
-        let (m, span) = (600, 29.0);
-        let theta = grid(m, span);
-        let mut f = NonSyncFilter::new(&BENCH_SHAFT_REVS, span, span / m as f64, m);
-        f.prepare(&theta);
-        let p = f.orders.len();
+        let (mut f, theta) = prepared();
+        let (m, p) = (theta.len(), f.orders.len());
         let truth: Vec<Complex<f64>> = (0..p)
             .map(|r| Complex::new((r as f64 * 0.37).sin(), (r as f64 * 0.91).cos()) * 0.1)
             .collect();
