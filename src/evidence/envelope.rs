@@ -29,13 +29,17 @@
 //!    combination of many independent terms, so its power is exponential
 //!    about the local mean whatever the correlation between axes).
 //! 4. **Statistic per shaft**: `T = sum_h min(x_h, c)` over the harmonics
-//!    `h = 1..=`[`ENVELOPE_HARMONICS`] of the shaft's rate, `x_h` the
+//!    of the shaft's rate up to [`ENVELOPE_HARMONICS`] times the fastest
+//!    shaft's rate (one band in hertz for every shaft), `x_h` the
 //!    power at the nearest bin over the local floor (median of the bins
 //!    within [`FLOOR_HALF_WINDOW_BINS`] over `ln 2`), capped at the level
 //!    `c = ln(1 / LINE_CAP_TAIL)` that a noise bin exceeds once in
 //!    [`LINE_CAP_TAIL`], so that a bearing line falling on a shaft harmonic
 //!    adds at most a few units. Harmonics within [`SHARED_BINS`] of another
-//!    shaft's harmonic are skipped, so the item names its own shaft.
+//!    shaft's harmonic are skipped, so the item names its own shaft, and
+//!    so are those within the main lobe of a harmonic of a discounted
+//!    non-synchronous line (below), which is a bearing's comb, not the
+//!    shaft's.
 //! 5. **Null**: with `x ~ Exp(1)` under noise, `min(x, c)` has mean
 //!    `1 - e^-c` and second moment `2 - 2 e^-c (1 + c)`; the floor's
 //!    relative error (variance [`FLOOR_VARIANCE_FACTOR`] over the bins in
@@ -53,11 +57,31 @@ use super::{Backing, Discounted, Evidence, EvidenceInput, EvidenceKind, Null};
 use crate::indicators::DEFAULT_SHAFT_HARMONICS;
 use rustfft::num_complex::Complex;
 
-/// Harmonics of a shaft's rate summed (default): an impact train once per
-/// turn puts its envelope's power in many harmonics; 20 reaches 20 times
-/// the rate (5 Hz on the bench's intermediate shaft), where an impact
-/// response lasting a tenth of a turn still has most of its envelope power.
+/// Extent of the squared-envelope band read, in harmonics of the fastest
+/// shaft's rate (default): every shaft's harmonics are summed up to 20
+/// times the fastest rate (11.7 Hz on the bench at 35 r/min; 20 harmonics
+/// of the input shaft, 48 of the intermediate, 64 of the output, less
+/// those shared with another shaft).
+///
+/// An impact train once per turn puts its squared envelope's power in
+/// many harmonics, as far as the ring's own spectrum reaches: the squared
+/// envelope of a mode's free decay `exp(-2 zeta w_r t)` has its half-power
+/// frequency at `2 zeta f_r`, 6-20 Hz for a housing mode of damping ratio
+/// 0.05 at 60-200 Hz, whatever shaft struck. So the band is one band in
+/// hertz for every shaft, not a count of each shaft's harmonics: with 20
+/// harmonics per shaft the output shaft was read to 3.6 Hz only, and an
+/// impact once per output turn (9 turns in 50 s) was detected in 94.5 %
+/// of the independent generator's recordings at 3 dB, against 98.5 % read
+/// over the same band as the input (docs/decision-rule.md section 6).
 pub const ENVELOPE_HARMONICS: usize = 20;
+
+/// Name of the envelope item's backing value: how many shaft harmonics the
+/// statistic summed (those shared with another shaft are skipped).
+pub const ENVELOPE_HARMONICS_READ: &str = "shaft harmonics read";
+
+/// Name of the envelope item's backing value: the highest harmonic read,
+/// Hz (at most [`ENVELOPE_HARMONICS`] times the fastest shaft's rate).
+pub const ENVELOPE_HIGHEST_READ_HZ: &str = "highest harmonic read, Hz";
 
 /// Dyadic levels of the kurtogram: bands of `fs / 2^(l+1)`, `l = 1..=5`
 /// (128 Hz down to 8 Hz at 512 Hz): the narrowest still holds the shaft
@@ -106,7 +130,8 @@ pub const KNOCK_KURTOSIS_RATIO: f64 = 2.0;
 /// Options of [`envelope_evidence`] (defaults: the constants above).
 #[derive(Debug, Clone, PartialEq)]
 pub struct EnvelopeOptions {
-    /// See [`ENVELOPE_HARMONICS`].
+    /// Extent of the band read, in harmonics of the fastest shaft's rate:
+    /// see [`ENVELOPE_HARMONICS`].
     pub harmonics: usize,
     /// See [`KURTOGRAM_LEVELS`].
     pub levels: usize,
@@ -310,20 +335,75 @@ pub fn envelope_evidence(
         hi_hz: hi as f64 * df,
     };
 
+    // Discounted first: strong envelope lines away from every shaft
+    // harmonic (a rolling bearing's impacts at a non-integer order), whose
+    // harmonics the shafts' statistics then skip.
+    let shafts = &input.kinematics.shafts;
+    let first_bin = 3usize;
+    let input_hz = input
+        .kinematics
+        .shaft_freq_hz(&input.gearbox.input_shaft)
+        .unwrap_or(fastest);
+    let top_bin = (ses_len - 1).min(((opts.harmonics as f64 + 0.5) * fastest / df) as usize);
+    let near_sync = |b: usize| {
+        shafts.iter().any(|s| {
+            let m = (b as f64 * df / s.freq_hz).round();
+            m >= 1.0 && (m * s.freq_hz / df - b as f64).abs() <= SHARED_BINS + 0.5
+        })
+    };
+    let floors: Vec<f64> = (0..ses_len)
+        .map(|b| block_floor_real(&ses, b, 64))
+        .collect();
+    let searched = top_bin.saturating_sub(first_bin).max(1) as f64;
+    let threshold = (searched / DISCOUNT_ALPHA).ln();
+    let mut taken: Vec<f64> = Vec::new();
+    for _ in 0..3 {
+        let mut best_line: Option<(usize, f64)> = None;
+        for b in first_bin + 3..=top_bin {
+            if near_sync(b) || floors[b] <= 0.0 {
+                continue;
+            }
+            let f = b as f64 * df;
+            if taken.iter().any(|&t| {
+                let m = (f / t).round();
+                m >= 1.0 && (m * t - f).abs() <= 3.0 * df
+            }) {
+                continue;
+            }
+            let v = ses[b] / floors[b];
+            if v > threshold && best_line.is_none_or(|(_, bv)| v > bv) {
+                best_line = Some((b, v));
+            }
+        }
+        let Some((b, _)) = best_line else { break };
+        let f = b as f64 * df;
+        taken.push(f);
+        discounted.push(Discounted {
+            what: "non-synchronous impacts".into(),
+            freq_hz: f,
+            sentence: format!(
+                "impacts at {:.2} x input shaft ({f:.3} Hz), synchronous with no gear: not a gear fault (a bearing?)",
+                f / input_hz
+            ),
+        });
+    }
+
     // 4-5. Per shaft.
     let cap = (1.0 / opts.line_cap_tail).ln();
     let mean_c = 1.0 - (-cap).exp();
     let second_c = 2.0 - 2.0 * (-cap).exp() * (1.0 + cap);
     let var_c = second_c - mean_c * mean_c;
     let w = opts.floor_half_window_bins;
-    let shafts = &input.kinematics.shafts;
-    let first_bin = 3usize;
     let mut any_significant = false;
     for s in shafts {
         let mut bins = Vec::new();
         let mut values = Vec::new();
         let mut floor_n = Vec::new();
-        for h in 1..=opts.harmonics {
+        // Every shaft over the same band: up to `harmonics` times the
+        // fastest shaft's rate (`ENVELOPE_HARMONICS`).
+        let band_top_hz = opts.harmonics as f64 * fastest;
+        let shaft_harmonics = (band_top_hz / s.freq_hz * (1.0 + f64::EPSILON)).floor() as usize;
+        for h in 1..=shaft_harmonics {
             let f = h as f64 * s.freq_hz;
             let x = f / df;
             let b = x.round() as usize;
@@ -336,7 +416,15 @@ pub fn envelope_evidence(
                     (m.round() * o.freq_hz / df - x).abs() <= SHARED_BINS && m.round() >= 1.0
                 }
             });
-            if shared {
+            // A discounted comb's harmonic (a bearing's) leaks into a shaft
+            // harmonic within the squared Hann window's main lobe; its
+            // fundamental is known to half a bin, its m-th harmonic to m
+            // halves.
+            let non_synchronous = taken.iter().any(|&t| {
+                let m = (f / t).round();
+                m >= 1.0 && (m * t / df - x).abs() <= SHARED_BINS + 0.5 * m
+            });
+            if shared || non_synchronous {
                 continue;
             }
             let lo_w = b.saturating_sub(w).max(first_bin);
@@ -385,6 +473,14 @@ pub fn envelope_evidence(
             name: "envelope kurtosis of the band (noise: about 2.8 under the record window)".into(),
             value: kurt,
         });
+        backing.push(Backing::Value {
+            name: ENVELOPE_HARMONICS_READ.into(),
+            value: k as f64,
+        });
+        backing.push(Backing::Value {
+            name: ENVELOPE_HIGHEST_READ_HZ.into(),
+            value: bins.last().map_or(0.0, |&b| b as f64 * df),
+        });
         let mut lines: Vec<(usize, f64)> = values.iter().copied().enumerate().collect();
         lines.sort_by(|a, b| b.1.total_cmp(&a.1));
         for &(i, v) in lines.iter().take(6) {
@@ -412,54 +508,6 @@ pub fn envelope_evidence(
         evidence.push(e);
     }
 
-    // Discounted: strong envelope lines away from every shaft harmonic.
-    let input_hz = input
-        .kinematics
-        .shaft_freq_hz(&input.gearbox.input_shaft)
-        .unwrap_or(fastest);
-    let top_bin = (ses_len - 1).min(((opts.harmonics as f64 + 0.5) * fastest / df) as usize);
-    let near_sync = |b: usize| {
-        shafts.iter().any(|s| {
-            let m = (b as f64 * df / s.freq_hz).round();
-            m >= 1.0 && (m * s.freq_hz / df - b as f64).abs() <= SHARED_BINS + 0.5
-        })
-    };
-    let floors: Vec<f64> = (0..ses_len)
-        .map(|b| block_floor_real(&ses, b, 64))
-        .collect();
-    let searched = top_bin.saturating_sub(first_bin).max(1) as f64;
-    let threshold = (searched / DISCOUNT_ALPHA).ln();
-    let mut taken: Vec<f64> = Vec::new();
-    for _ in 0..3 {
-        let mut best_line: Option<(usize, f64)> = None;
-        for b in first_bin + 3..=top_bin {
-            if near_sync(b) || floors[b] <= 0.0 {
-                continue;
-            }
-            let f = b as f64 * df;
-            if taken.iter().any(|&t| {
-                let m = (f / t).round();
-                m >= 1.0 && (m * t - f).abs() <= 3.0 * df
-            }) {
-                continue;
-            }
-            let v = ses[b] / floors[b];
-            if v > threshold && best_line.is_none_or(|(_, bv)| v > bv) {
-                best_line = Some((b, v));
-            }
-        }
-        let Some((b, _)) = best_line else { break };
-        let f = b as f64 * df;
-        taken.push(f);
-        discounted.push(Discounted {
-            what: "non-synchronous impacts".into(),
-            freq_hz: f,
-            sentence: format!(
-                "impacts at {:.2} x input shaft ({f:.3} Hz), synchronous with no gear: not a gear fault (a bearing?)",
-                f / input_hz
-            ),
-        });
-    }
     if !any_significant && kurt >= KNOCK_KURTOSIS_RATIO * typical_kurtosis {
         discounted.push(Discounted {
             what: "knocks".into(),

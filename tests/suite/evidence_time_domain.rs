@@ -11,9 +11,12 @@
 //! noise power in the whole band.
 
 use gearfault::evidence::demod::{demod_evidence, DemodOptions};
-use gearfault::evidence::envelope::{envelope_evidence, EnvelopeOptions};
+use gearfault::evidence::envelope::{
+    envelope_evidence, EnvelopeOptions, ENVELOPE_HARMONICS, ENVELOPE_HARMONICS_READ,
+    ENVELOPE_HIGHEST_READ_HZ, KURTOGRAM_LEVELS,
+};
 use gearfault::evidence::tsa::{tsa_evidence, TsaEvidenceOptions};
-use gearfault::evidence::{Discounted, Evidence, EvidenceInput, EvidenceKind};
+use gearfault::evidence::{Backing, Discounted, Evidence, EvidenceInput, EvidenceKind};
 use gearfault::gearbox::{Gearbox, Kinematics};
 use gearfault::sidebands::CombinedSpectrum;
 use gearfault::spectrum::Window;
@@ -477,6 +480,56 @@ fn impacts_once_per_turn_are_found_by_the_envelope() {
         eprintln!("impacts seed {seed}: envelope {p:.2e}, other shafts {others:.2e}");
         assert!(p < 1e-6, "envelope p {p}");
         assert!(others > 1e-3, "other shafts {others}");
+    }
+}
+
+/// The envelope item's backing value `name`.
+fn backing_value(e: &Evidence, name: &str) -> f64 {
+    e.backing
+        .iter()
+        .find_map(|b| match b {
+            Backing::Value { name: n, value } if n == name => Some(*value),
+            _ => None,
+        })
+        .unwrap_or_else(|| panic!("{} has no {name}: {:?}", e.shaft, e.backing))
+}
+
+/// Every shaft's envelope harmonics are read over one band in hertz (up to
+/// `ENVELOPE_HARMONICS` times the fastest shaft's rate, 11.7 Hz here), not
+/// over a count of its own harmonics: an impact ring's squared envelope
+/// reaches as far whichever shaft struck. The squared-envelope spectrum of
+/// a band holds that band's width (8 Hz for the kurtogram's narrowest,
+/// `fs / 2^(KURTOGRAM_LEVELS + 1)`), and harmonics shared with another
+/// shaft are skipped, so each shaft's top lies somewhat below
+/// `min(11.7, 8)` Hz; the slowest shaft (output, 0.182 Hz) reads more than
+/// `ENVELOPE_HARMONICS` of its own harmonics, past 3.6 Hz.
+#[test]
+fn every_shaft_is_read_over_the_same_envelope_band() {
+    let o = evaluate(&healthy(6.0, false), 3);
+    let gearbox = Gearbox::seed_bench();
+    let k = gearbox.kinematics(INPUT_RPM).unwrap();
+    let fastest = k.shafts.iter().map(|s| s.freq_hz).fold(0.0, f64::max);
+    let slowest = k.shafts.iter().map(|s| s.freq_hz).fold(f64::MAX, f64::min);
+    let band_top_hz = ENVELOPE_HARMONICS as f64 * fastest;
+    let df = FS_HZ / (DURATION_S * FS_HZ);
+    assert_eq!(o.env.len(), k.shafts.len());
+    for e in &o.env {
+        let rate = k.shaft_freq_hz(&e.shaft).unwrap();
+        let highest = backing_value(e, ENVELOPE_HIGHEST_READ_HZ);
+        let read = backing_value(e, ENVELOPE_HARMONICS_READ);
+        eprintln!("{}: {read} harmonics to {highest} Hz", e.shaft);
+        // The nearest bin of the top harmonic is within half a bin of it.
+        assert!(highest <= band_top_hz + df, "{}: {highest} Hz", e.shaft);
+        let narrowest_band_hz = FS_HZ / 2f64.powi(KURTOGRAM_LEVELS as i32 + 1);
+        assert!(
+            highest > 0.6 * band_top_hz.min(narrowest_band_hz),
+            "{}: read to {highest} Hz of {band_top_hz} Hz",
+            e.shaft
+        );
+        assert!(read <= (band_top_hz / rate).floor(), "{}: {read}", e.shaft);
+        if rate == slowest {
+            assert!(read > ENVELOPE_HARMONICS as f64, "{}: {read}", e.shaft);
+        }
     }
 }
 
