@@ -16,10 +16,10 @@ fn main() -> std::process::ExitCode {
 ///
 /// Measured (docs/decision-rule.md section 6, "Whole process, ninth
 /// session"): on the shipped 50 s recording, `diagnose --no-model` faulted
-/// 3,166 pages (12 MB touched afresh, each page zeroed by the kernel) and
+/// 3,149 pages (12 MB touched afresh, each page zeroed by the kernel) and
 /// spent ~10 % of its CPU in the kernel's fault path; with huge pages
-/// under the heaps 1,840 faults, 30.5 -> 28.3 ms wall, and the model-
-/// validated diagnosis 410 -> 383 ms.
+/// under the heaps 842 faults, 30.6 -> 26.8 ms wall, and the model-
+/// validated diagnosis 420 -> 394 ms.
 mod allocator {
     /// Largest block glibc may serve from the heap instead of its own
     /// `mmap` (the ceiling glibc accepts on 64-bit targets,
@@ -32,8 +32,9 @@ mod allocator {
     const TRIM_THRESHOLD_BYTES: libc::c_int = 1 << 30;
     /// Size of one of glibc's per-thread heaps on 64-bit targets, and their
     /// alignment, B: `HEAP_MAX_SIZE = 2 * DEFAULT_MMAP_THRESHOLD_MAX`
-    /// = 2 * 4 MiB * sizeof(long) (glibc `malloc/arena.c`, unchanged since
-    /// 2.26).
+    /// = 2 * 4 MiB * sizeof(long) (glibc `malloc/arena.c`; glibc 2.36
+    /// here). Should a glibc differ, the hint lands on part of a heap, or
+    /// on none, and only the speed differs.
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
     const THREAD_HEAP_BYTES: usize = 64 << 20;
     /// Extra memory glibc asks the kernel for whenever a heap grows
