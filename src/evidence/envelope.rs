@@ -395,13 +395,13 @@ pub fn envelope_evidence(
     let var_c = second_c - mean_c * mean_c;
     let w = opts.floor_half_window_bins;
     let mut any_significant = false;
+    // Every shaft over the same band: up to `harmonics` times the fastest
+    // shaft's rate (`ENVELOPE_HARMONICS`).
+    let band_top_hz = opts.harmonics as f64 * fastest;
     for s in shafts {
         let mut bins = Vec::new();
         let mut values = Vec::new();
         let mut floor_n = Vec::new();
-        // Every shaft over the same band: up to `harmonics` times the
-        // fastest shaft's rate (`ENVELOPE_HARMONICS`).
-        let band_top_hz = opts.harmonics as f64 * fastest;
         let shaft_harmonics = (band_top_hz / s.freq_hz * (1.0 + f64::EPSILON)).floor() as usize;
         for h in 1..=shaft_harmonics {
             let f = h as f64 * s.freq_hz;
