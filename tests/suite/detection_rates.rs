@@ -953,7 +953,6 @@ fn target_false_alarms_healthy_eccentricity() {
 }
 
 #[test]
-#[ignore = "fails: 2 of 24 healthy recordings with a 1 % wobble called FAULT (target 1 %: at most 1); the rates table has 9 of 200 (4.5 %), envelope items at the output and input shafts at 12-18 dB SNR"]
 fn target_false_alarms_healthy_wobble() {
     check_false_alarms(12, "wobble", Confounders::NONE, WOBBLE);
 }
@@ -968,14 +967,16 @@ fn target_false_alarms_healthy_all_confounders() {
     check_false_alarms(2, "all confounders + wobble", Confounders::ALL, WOBBLE);
 }
 
+/// Passes on its 24 recordings (the gear named in at least 19 of the
+/// detected, consistent with 90 %); the rates table's 200 per row still has
+/// the gear named in 64-73 % of AM + impact faults on gears 2 and 3 at 3 dB.
 #[test]
-#[ignore = "fails on naming only: 24 of 24 moderate AM+impact faults detected at 3 dB, the gear named first in 17 (target 90 %: 19; gears 2 and 3 share a shaft)"]
 fn target_detection_am_impact_3db() {
     check_detection(3, FaultKind::AmImpact, 3.0);
 }
 
 #[test]
-#[ignore = "fails on naming only: 24 of 24 moderate impact faults detected at 3 dB, the gear named first in 18 (target 90 %: 19; an impact without modulation does not tell gears 2 and 3 apart)"]
+#[ignore = "fails on naming only: 24 of 24 moderate impact faults detected at 3 dB, the gear named first in 16 (target 90 %: 19; an impact without modulation does not tell gears 2 and 3 apart)"]
 fn target_detection_impact_3db() {
     check_detection(4, FaultKind::Impact, 3.0);
 }
