@@ -78,7 +78,7 @@ mod allocator {
         {
             // Read first: its buffer must not take the padded growth that
             // `mark_main_heap` is to mark.
-            let huge_page = huge_page_bytes();
+            let huge_page_bytes = transparent_huge_page_bytes();
             // SAFETY: mallopt only sets allocator parameters; called
             // before any other thread exists.
             unsafe {
@@ -86,22 +86,22 @@ mod allocator {
                 libc::mallopt(libc::M_TRIM_THRESHOLD, TRIM_THRESHOLD_BYTES);
                 libc::mallopt(libc::M_TOP_PAD, TOP_PAD_BYTES);
             }
-            let Some(huge_page) = huge_page else {
+            let Some(huge_page_bytes) = huge_page_bytes else {
                 return;
             };
-            mark_main_heap(huge_page);
+            mark_main_heap(huge_page_bytes);
             // The global pool, as rayon would build it (RAYON_NUM_THREADS
             // is still honoured), with the hint in each worker. An error
             // means a pool exists already: nothing to mark then.
             let _ = rayon::ThreadPoolBuilder::new()
-                .start_handler(move |_| mark_thread_heap(huge_page))
+                .start_handler(move |_| mark_thread_heap(huge_page_bytes))
                 .build_global();
         }
     }
 
     /// The transparent huge page size, B, when the kernel has them.
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
-    fn huge_page_bytes() -> Option<usize> {
+    fn transparent_huge_page_bytes() -> Option<usize> {
         let text = std::fs::read_to_string(HUGE_PAGE_SIZE_FILE).ok()?;
         let bytes: usize = text.trim().parse().ok()?;
         bytes.is_power_of_two().then_some(bytes)
@@ -110,7 +110,7 @@ mod allocator {
     /// Grows the main heap by [`TOP_PAD_BYTES`] and marks the whole huge
     /// pages of the new part.
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
-    fn mark_main_heap(huge_page: usize) {
+    fn mark_main_heap(huge_page_bytes: usize) {
         // SAFETY: sbrk(0) only reads the break; the block is freed at
         // once; madvise is given whole pages of the heap's own mapping.
         unsafe {
@@ -119,8 +119,8 @@ mod allocator {
             let block = std::hint::black_box(libc::malloc(MAIN_HEAP_PRIME_BYTES));
             libc::free(block);
             let after = libc::sbrk(0) as usize;
-            let lo = (before + huge_page - 1) & !(huge_page - 1);
-            let hi = after & !(huge_page - 1);
+            let lo = (before + huge_page_bytes - 1) & !(huge_page_bytes - 1);
+            let hi = after & !(huge_page_bytes - 1);
             if hi > lo {
                 libc::madvise(lo as *mut libc::c_void, hi - lo, libc::MADV_HUGEPAGE);
             }
@@ -140,7 +140,7 @@ mod allocator {
     /// 1,646 -> 620 faults, 28.5 -> 27.2 ms). Address space only: the
     /// filler's pages are never touched.
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
-    fn mark_thread_heap(huge_page: usize) {
+    fn mark_thread_heap(huge_page_bytes: usize) {
         // SAFETY: the probe is freed at once and the filler kept for the
         // life of the process; sbrk(0) only reads the break; madvise only
         // sets a hint on the mapping (a range outside any mapping fails
@@ -158,7 +158,7 @@ mod allocator {
                 THREAD_HEAP_BYTES,
                 libc::MADV_HUGEPAGE,
             );
-            let first_huge_page_end = heap + huge_page;
+            let first_huge_page_end = heap + huge_page_bytes;
             if first_huge_page_end > address + THREAD_HEAP_PROBE_BYTES {
                 let filler = libc::malloc(first_huge_page_end - address);
                 std::hint::black_box(filler);

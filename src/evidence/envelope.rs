@@ -347,8 +347,8 @@ pub fn envelope_evidence(
     let top_bin = (ses_len - 1).min(((opts.harmonics as f64 + 0.5) * fastest / df) as usize);
     let near_sync = |b: usize| {
         shafts.iter().any(|s| {
-            let m = (b as f64 * df / s.freq_hz).round();
-            m >= 1.0 && (m * s.freq_hz / df - b as f64).abs() <= SHARED_BINS + 0.5
+            nearest_harmonic(b as f64 * df, s.freq_hz, df)
+                .is_some_and(|(_, off)| off <= SHARED_BINS + 0.5)
         })
     };
     let floors: Vec<f64> = (0..ses_len)
@@ -402,6 +402,8 @@ pub fn envelope_evidence(
         let mut bins = Vec::new();
         let mut values = Vec::new();
         let mut floor_n = Vec::new();
+        // The epsilon keeps the fastest shaft's last harmonic, whose
+        // ratio may round just below the whole number.
         let shaft_harmonics = (band_top_hz / s.freq_hz * (1.0 + f64::EPSILON)).floor() as usize;
         for h in 1..=shaft_harmonics {
             let f = h as f64 * s.freq_hz;
@@ -411,18 +413,15 @@ pub fn envelope_evidence(
                 break;
             }
             let shared = shafts.iter().any(|o| {
-                o.shaft != s.shaft && {
-                    let m = f / o.freq_hz;
-                    (m.round() * o.freq_hz / df - x).abs() <= SHARED_BINS && m.round() >= 1.0
-                }
+                o.shaft != s.shaft
+                    && nearest_harmonic(f, o.freq_hz, df).is_some_and(|(_, off)| off <= SHARED_BINS)
             });
             // A discounted comb's harmonic (a bearing's) leaks into a shaft
             // harmonic within the squared Hann window's main lobe; its
             // fundamental is known to half a bin, its m-th harmonic to m
             // halves.
             let non_synchronous = taken.iter().any(|&t| {
-                let m = (f / t).round();
-                m >= 1.0 && (m * t / df - x).abs() <= SHARED_BINS + 0.5 * m
+                nearest_harmonic(f, t, df).is_some_and(|(m, off)| off <= SHARED_BINS + 0.5 * m)
             });
             if shared || non_synchronous {
                 continue;
@@ -611,6 +610,13 @@ fn block_floor(s: &[Complex<f64>], b: usize, block: usize) -> f64 {
 }
 
 /// As [`block_floor`] for a power spectrum.
+/// The harmonic number `m >= 1` of `rate_hz` nearest to `freq_hz` and its
+/// distance from `freq_hz` in bins of `bin_hz`; `None` below half the rate.
+fn nearest_harmonic(freq_hz: f64, rate_hz: f64, bin_hz: f64) -> Option<(f64, f64)> {
+    let m = (freq_hz / rate_hz).round();
+    (m >= 1.0).then(|| (m, (m * rate_hz / bin_hz - freq_hz / bin_hz).abs()))
+}
+
 fn block_floor_real(s: &[f64], b: usize, block: usize) -> f64 {
     let lo = b.saturating_sub(block / 2);
     let hi = (lo + block).min(s.len());

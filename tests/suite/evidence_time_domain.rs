@@ -511,7 +511,7 @@ fn every_shaft_is_read_over_the_same_envelope_band() {
     let fastest = k.shafts.iter().map(|s| s.freq_hz).fold(0.0, f64::max);
     let slowest = k.shafts.iter().map(|s| s.freq_hz).fold(f64::MAX, f64::min);
     let band_top_hz = ENVELOPE_HARMONICS as f64 * fastest;
-    let df = FS_HZ / (DURATION_S * FS_HZ);
+    let bin_width_hz = 1.0 / DURATION_S;
     assert_eq!(o.env.len(), k.shafts.len());
     for e in &o.env {
         let rate = k.shaft_freq_hz(&e.shaft).unwrap();
@@ -519,7 +519,11 @@ fn every_shaft_is_read_over_the_same_envelope_band() {
         let read = backing_value(e, ENVELOPE_HARMONICS_READ);
         eprintln!("{}: {read} harmonics to {highest} Hz", e.shaft);
         // The nearest bin of the top harmonic is within half a bin of it.
-        assert!(highest <= band_top_hz + df, "{}: {highest} Hz", e.shaft);
+        assert!(
+            highest <= band_top_hz + bin_width_hz,
+            "{}: {highest} Hz",
+            e.shaft
+        );
         let narrowest_band_hz = FS_HZ / 2f64.powi(KURTOGRAM_LEVELS as i32 + 1);
         assert!(
             highest > 0.6 * band_top_hz.min(narrowest_band_hz),
