@@ -1449,7 +1449,8 @@ fn explain_rates_row() {
 /// Naming probe: per recording of one fault row, the inputs of the gear
 /// naming on the suspected shaft (direction fits, per-stage items' excess).
 /// `GF_NORES=1` turns the housing resonances off (impacts then do not ring:
-/// the fault's modulation alone).
+/// the fault's modulation alone); `GF_SCALE=s` sets the fault's size to `s`
+/// times the kind's moderate one.
 /// `GF_ROW='AM+impact gear 2 20 dB' GF_RATES_N=20 cargo test --release --test suite -- --ignored detection_rates::naming_probe --nocapture`
 #[test]
 #[ignore = "diagnostic: the naming inputs of one fault row"]
@@ -1462,6 +1463,14 @@ fn naming_probe() {
         .into_par_iter()
         .map(|seed| {
             let mut options = row_options(&row, seed);
+            if let Some(scale) = std::env::var("GF_SCALE")
+                .ok()
+                .and_then(|v| v.parse::<f64>().ok())
+            {
+                if let Some(f) = options.fault.as_mut() {
+                    f.scale = scale;
+                }
+            }
             if std::env::var("GF_NORES").is_ok() {
                 options.resonances = false;
             }
