@@ -104,8 +104,29 @@
 //! more, the first fit's residual's principal direction across the axes,
 //! when it stands out of the noise, is projected out of the data and the
 //! patterns, and the stages are fitted again in the complement (the
-//! meshes' carriers reach the axes in their own directions). docs/decision-rule.md section 4 gives the naming
-//! rule and its measured rates.
+//! meshes' carriers reach the axes in their own directions).
+//!
+//! # The ring as a mode's free decay
+//! The projection takes most of the faulty mesh's modulation with it where
+//! the ring's direction lies near the meshes' (as it does when every path
+//! reaches every axis with the same sign). So on a shaft with two stages,
+//! where such a direction stood out, the ring is modelled instead
+//! ([`modal_ring_fit`]): one lightly damped structural mode struck once
+//! per turn, `e^{-s u} (A_a cos(nu u) + B_a sin(nu u))` for `u = theta -
+//! theta0 >= 0` on axis `a`, whose Fourier coefficient at order `k` is
+//! `(A_a (s + ik) + B_a nu) / ((s + ik)^2 + nu^2) e^{-ik theta0}` (the
+//! modal response to an impulse; `nu` the damped frequency and `s` the
+//! decay, in shaft orders). Its amplitudes are fitted jointly with the
+//! stages' pulses; its frequency, damping and strike are searched on the
+//! residual of the stages' part (from the residual's power peaks, over
+//! damping ratios and strike angles within a tooth of the pulse's, then a
+//! compass search), alternating with the joint fit. The ring is kept only
+//! when it is admissible (damping 0.5-15 %, decayed within a turn) and
+//! explains at least [`RING_MIN_EXPLAINED_FRACTION`] of what the plain fit
+//! leaves over the noise; else the projection stands. The stages are then
+//! read again with the pulses centred on the ring's strike, which locates
+//! the tooth better than the template's angle grid. docs/decision-rule.md
+//! section 4 gives the naming rule and its measured rates.
 
 use super::tsa::{
     item_from_p, order_spectra_from, OrderOptions, OrderSpectra, Upsampled, MIN_REVOLUTIONS,
@@ -317,17 +338,55 @@ pub fn demod_items(
     // where p underflows (about 37 sd), so that every strong fault tied the
     // two stages of a shared shaft, whose naming compares these excesses
     // (`fuse`).
-    let excess = stages
+    // The stages at each item's peak angle. On a shaft with two stages
+    // (where the gear is to be told) the ring, a property of the shaft's
+    // average, is searched from each peak angle, and the stages read again
+    // at the best search's strike (where the pulse is: the template's grid
+    // angle is up to half a step off).
+    let mut fits: Vec<StageFit> = stages
         .iter()
-        .map(|st| stage_pulse_fit(spec, &stages, st.peak_angle_rad, top))
+        .map(|st| stage_pulse_fit(spec, &stages, st.peak_angle_rad, top, RingSearch::Off))
+        .collect();
+    if stages.len() >= 2 {
+        let searched = stages
+            .iter()
+            .map(|st| stage_pulse_fit(spec, &stages, st.peak_angle_rad, top, RingSearch::Search))
+            .filter(|f| f.ring_mode.is_some())
+            .max_by(|a, b| a.ring_explained.total_cmp(&b.ring_explained));
+        if let Some(searched) = searched {
+            if let Some(mode) = searched.ring_mode {
+                fits.push(stage_pulse_fit(
+                    spec,
+                    &stages,
+                    mode.strike_rad,
+                    top,
+                    RingSearch::From(mode),
+                ));
+            }
+            fits.push(searched);
+        }
+    }
+    let excess = fits[..stages.len()]
+        .iter()
         .max_by(|a, b| a.explained.total_cmp(&b.explained));
-    if let Some(fit) = excess {
+    let ringing = fits
+        .iter()
+        .max_by(|a, b| a.ring_explained.total_cmp(&b.ring_explained));
+    if let (Some(fit), Some(ringing)) = (excess, ringing) {
         for (item, chi2) in out.iter_mut().zip(&fit.per_stage_chi2) {
             item.excess_sd = chi2.max(0.0).sqrt();
         }
-        for (item, chi2) in out.iter_mut().zip(fit.ringing_mode_chi2.iter().flatten()) {
+        let name = if ringing.ring_mode.is_some() {
+            RING_MODELLED_EXCESS
+        } else {
+            RINGING_MODE_EXCESS
+        };
+        for (item, chi2) in out
+            .iter_mut()
+            .zip(ringing.ringing_mode_chi2.iter().flatten())
+        {
             item.backing.push(Backing::Value {
-                name: RINGING_MODE_EXCESS.into(),
+                name: name.into(),
                 value: chi2.max(0.0).sqrt(),
             });
         }
@@ -340,6 +399,14 @@ pub fn demod_items(
 /// the combiner names the gear by it where the envelope shows impacts.
 pub const RINGING_MODE_EXCESS: &str =
     "excess with the ringing mode every axis sees projected out (sd)";
+
+/// Name of the backing value that holds a demodulation item's excess (null
+/// sd) in the joint fit with the ring modelled as one structural mode's
+/// free decay from the strike on (module docs); the combiner names the
+/// gear by it where the envelope shows impacts, before the sidebands'
+/// direction (which the ring also moves).
+pub const RING_MODELLED_EXCESS: &str =
+    "excess with the ring modelled as a mode's free decay from the strike (sd)";
 
 /// One stage read on a shaft: the teeth of its gear there, the harmonics
 /// read and the shaft angle of its matched template's peak, rad.
@@ -361,6 +428,11 @@ struct StageFit {
     /// `per_stage_chi2` with the ringing mode projected out, when one
     /// stood out (three axes or more).
     ringing_mode_chi2: Option<Vec<f64>>,
+    /// Explained chi-square of the reading behind `ringing_mode_chi2`
+    /// (with a modelled ring, the joint fit's; else `explained`).
+    ring_explained: f64,
+    /// The modelled ring, when one was.
+    ring_mode: Option<RingMode>,
 }
 
 /// Half-width, in orders, of the neighbourhood whose surrogate power
@@ -392,12 +464,14 @@ const NUISANCE_REFINEMENTS: usize = 3;
 /// each axis whitened by its noise. With three axes or more, the
 /// residual's principal real direction across the axes, when it stands
 /// out ([`NUISANCE_DIRECTION_MIN_RATIO`]), is projected out of the data
-/// and the patterns and the fit repeated.
+/// and the patterns and the fit repeated; there, `ring` asks for the ring
+/// to be modelled as a mode's free decay instead ([`modal_ring_fit`]).
 fn stage_pulse_fit(
     spec: &OrderSpectra,
     stages: &[StageReading],
     theta_rad: f64,
     top: f64,
+    ring: RingSearch,
 ) -> StageFit {
     let axes = spec.bins.len();
     let revs = spec.revolutions;
@@ -408,6 +482,8 @@ fn stage_pulse_fit(
         per_stage_chi2: vec![0.0; ns],
         explained: 0.0,
         ringing_mode_chi2: None,
+        ring_explained: 0.0,
+        ring_mode: None,
     };
     // Every carrier order of every stage (read or not), for each order's
     // nearest: sidebands near an unread carrier (a coincident one, whose
@@ -469,6 +545,10 @@ fn stage_pulse_fit(
     // read).
     let mut rows_x: Vec<Complex<f64>> = Vec::new();
     let mut rows_p: Vec<Complex<f64>> = Vec::new();
+    // Per row its order, and per row and axis the whitening scale (0 where
+    // the axis is not read), for the ring's columns (`modal_ring_fit`).
+    let mut rows_k: Vec<usize> = Vec::new();
+    let mut rows_s: Vec<f64> = Vec::new();
     let mut pattern = vec![Complex::<f64>::default(); np];
     for k in MIN_SIDEBAND_ORDER..=max_order {
         if (k as f64) >= top || !spec.free[k] || !owned(k) {
@@ -481,6 +561,7 @@ fn stage_pulse_fit(
         let base_p = rows_p.len();
         rows_x.resize(base_x + axes, Complex::default());
         rows_p.resize(base_p + axes * np, Complex::default());
+        rows_s.resize(base_x + axes, 0.0);
         for (a, pre) in prefix.iter().enumerate() {
             let (power, count) = (pre[hi + 1].0 - pre[lo].0, pre[hi + 1].1 - pre[lo].1);
             if count == 0 || power <= 0.0 {
@@ -514,6 +595,7 @@ fn stage_pulse_fit(
                 continue;
             }
             row_any = true;
+            rows_s[base_x + a] = scale;
             rows_x[base_x + a] = spec.bin(a, k, 0) * scale;
             for i in 0..np {
                 rows_p[base_p + a * np + i] = pattern[i] * scale;
@@ -522,6 +604,9 @@ fn stage_pulse_fit(
         if !row_any {
             rows_x.truncate(base_x);
             rows_p.truncate(base_p);
+            rows_s.truncate(base_x);
+        } else {
+            rows_k.push(k);
         }
     }
     let n_rows = rows_x.len() / axes.max(1);
@@ -608,15 +693,518 @@ fn stage_pulse_fit(
     let Some((per_stage_chi2, explained)) = solve_stages(&a_mat, &b_vec, ns) else {
         return none;
     };
-    let ringing_mode_chi2 = match projected {
-        Some((a2, b2)) => solve_stages(&a2, &b2, ns).map(|(chi2, _)| chi2),
-        None => None,
+    let rows = RingRows {
+        axes,
+        np,
+        x: &rows_x,
+        p: &rows_p,
+        k: &rows_k,
+        s: &rows_s,
+    };
+    // A ring is modelled where a direction stood out (a ring's sign) and
+    // the caller asks for it.
+    let modal = match (&projected, ring) {
+        (None, _) | (_, RingSearch::Off) => None,
+        (Some(_), start) => {
+            let reach =
+                std::f64::consts::TAU / stages.iter().map(|s| s.teeth).min().unwrap_or(1) as f64;
+            modal_ring_fit(&rows, &a_mat, &b_vec, ns, theta_rad, reach, start)
+        }
+    };
+    let (ringing_mode_chi2, ring_explained, ring_mode) = match (modal, projected) {
+        (Some((m, e, mode)), _) => (Some(m), e, Some(mode)),
+        (None, Some((a2, b2))) => (
+            solve_stages(&a2, &b2, ns).map(|(chi2, _)| chi2),
+            explained,
+            None,
+        ),
+        (None, None) => (None, explained, None),
     };
     StageFit {
         per_stage_chi2,
         explained,
         ringing_mode_chi2,
+        ring_explained,
+        ring_mode,
     }
+}
+
+/// The joint fit's whitened rows ([`stage_pulse_fit`]): per row (one
+/// order `k[r]`) and axis `a`, the bin `x[r axes + a]`, the `np` patterns
+/// `p[(r axes + a) np..]` and the whitening scale `s[r axes + a]` (0 where
+/// the axis is not read at that order).
+struct RingRows<'a> {
+    axes: usize,
+    np: usize,
+    x: &'a [Complex<f64>],
+    p: &'a [Complex<f64>],
+    k: &'a [usize],
+    s: &'a [f64],
+}
+
+/// One structural mode's ring on a shaft's synchronous average: its damped
+/// frequency `nu` and decay rate `s`, both in shaft orders (per radian of
+/// the shaft), and the shaft angle of the strike, rad.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct RingMode {
+    nu: f64,
+    s: f64,
+    strike_rad: f64,
+}
+
+/// Whether and how [`stage_pulse_fit`] models a ring.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum RingSearch {
+    /// Not at all (the ringing mode's direction is projected out).
+    Off,
+    /// Searched from the residual.
+    Search,
+    /// Refined from a mode found before.
+    From(RingMode),
+}
+
+/// The free decay's two basis coefficients at shaft order `k` for every
+/// row of `rows` ([`RingRows::k`], increasing), into `out`: the Fourier
+/// coefficients of `e^{-s u} cos(nu u)` and `e^{-s u} sin(nu u)` for
+/// `u = theta - theta0 >= 0` (zero before), `(s + ik) / ((s + ik)^2 + nu^2)`
+/// and `nu / ((s + ik)^2 + nu^2)`, times `e^{-ik theta0}`. The shift is
+/// carried from row to row by products of powers of `e^{-i theta0}` (one
+/// `sin_cos` per call instead of one per row).
+fn ring_basis(k: &[usize], mode: RingMode, out: &mut Vec<[Complex<f64>; 2]>) {
+    out.clear();
+    let Some(&k0) = k.first() else { return };
+    let step = Complex::from_polar(1.0, -mode.strike_rad);
+    let mut shift = Complex::from_polar(1.0, -(k0 as f64) * mode.strike_rad);
+    let mut prev = k0;
+    // Powers of `step` for the gaps between rows, grown on demand.
+    let mut powers = vec![Complex::new(1.0, 0.0), step];
+    for &kr in k {
+        let gap = kr - prev;
+        while powers.len() <= gap {
+            let last = powers[powers.len() - 1];
+            powers.push(last * step);
+        }
+        shift *= powers[gap];
+        prev = kr;
+        let q = Complex::new(mode.s, kr as f64);
+        let inv = shift / (q * q + mode.nu * mode.nu);
+        out.push([q * inv, inv * mode.nu]);
+    }
+}
+
+/// Explained chi-square of one mode's free decay (per axis its own real
+/// cosine and sine amplitudes) fitted to the whitened residual `res`;
+/// `basis` is scratch.
+fn ring_gain(
+    rows: &RingRows<'_>,
+    res: &[Complex<f64>],
+    mode: RingMode,
+    basis: &mut Vec<[Complex<f64>; 2]>,
+) -> f64 {
+    const MAX_AXES: usize = 8;
+    let axes = rows.axes.min(MAX_AXES);
+    ring_basis(rows.k, mode, basis);
+    let mut g = [[0.0f64; 3]; MAX_AXES];
+    let mut c = [[0.0f64; 2]; MAX_AXES];
+    for (r, u) in basis.iter().enumerate() {
+        for a in 0..axes {
+            let sc = rows.s[r * rows.axes + a];
+            let (u0, u1) = (u[0] * sc, u[1] * sc);
+            let x = res[r * rows.axes + a];
+            g[a][0] += u0.norm_sqr();
+            g[a][1] += (u0.conj() * u1).re;
+            g[a][2] += u1.norm_sqr();
+            c[a][0] += (u0.conj() * x).re;
+            c[a][1] += (u1.conj() * x).re;
+        }
+    }
+    let mut gain = 0.0;
+    for a in 0..axes {
+        let [g00, g01, g11] = g[a];
+        let det = g00 * g11 - g01 * g01;
+        if det > 0.0 {
+            let [c0, c1] = c[a];
+            gain += (g11 * c0 * c0 - 2.0 * g01 * c0 * c1 + g00 * c1 * c1) / det;
+        }
+    }
+    gain
+}
+
+/// [`ring_gain`] at the strike angles `first + j step`, `j < n`, for one
+/// mode `(nu, s)`: the largest gain and its angle. The Gram matrices do not
+/// depend on the strike, and each projection is the real part of a sum of
+/// fixed terms times `e^{ik theta}`, carried from angle to angle by one
+/// complex product per row (about a quarter of [`ring_gain`]'s work per
+/// angle).
+fn ring_gain_scan(
+    rows: &RingRows<'_>,
+    res: &[Complex<f64>],
+    (nu, s): (f64, f64),
+    (first, step, n): (f64, f64, usize),
+    basis: &mut Vec<[Complex<f64>; 2]>,
+) -> (f64, f64) {
+    const MAX_AXES: usize = 8;
+    let axes = rows.axes.min(MAX_AXES);
+    // The unshifted basis (strike at 0).
+    ring_basis(
+        rows.k,
+        RingMode {
+            nu,
+            s,
+            strike_rad: 0.0,
+        },
+        basis,
+    );
+    let mut g = [[0.0f64; 3]; MAX_AXES];
+    // Per row and axis, conj(u_j) x for j = 0, 1 (the shift enters as e^{ik theta}).
+    let mut w: Vec<[Complex<f64>; 2 * MAX_AXES]> = Vec::with_capacity(basis.len());
+    for (r, u) in basis.iter().enumerate() {
+        let mut wr = [Complex::default(); 2 * MAX_AXES];
+        for a in 0..axes {
+            let sc = rows.s[r * rows.axes + a];
+            let (u0, u1) = (u[0] * sc, u[1] * sc);
+            let x = res[r * rows.axes + a];
+            g[a][0] += u0.norm_sqr();
+            g[a][1] += (u0.conj() * u1).re;
+            g[a][2] += u1.norm_sqr();
+            wr[2 * a] = u0.conj() * x;
+            wr[2 * a + 1] = u1.conj() * x;
+        }
+        w.push(wr);
+    }
+    // Per row, e^{ik first} and e^{ik step}, carried along the rows' orders.
+    let mut phasor: Vec<Complex<f64>> = Vec::with_capacity(rows.k.len());
+    let mut rot: Vec<Complex<f64>> = Vec::with_capacity(rows.k.len());
+    let (e_first, e_step) = (
+        Complex::from_polar(1.0, first),
+        Complex::from_polar(1.0, step),
+    );
+    let (mut p, mut q) = (Complex::new(1.0, 0.0), Complex::new(1.0, 0.0));
+    let mut prev = 0usize;
+    for &k in rows.k {
+        for _ in prev..k {
+            p *= e_first;
+            q *= e_step;
+        }
+        prev = k;
+        phasor.push(p);
+        rot.push(q);
+    }
+    let mut best = (f64::MIN, first);
+    for j in 0..n {
+        let mut c = [[0.0f64; 2]; MAX_AXES];
+        for ((wr, ph), ro) in w.iter().zip(phasor.iter_mut()).zip(&rot) {
+            for a in 0..axes {
+                c[a][0] += (wr[2 * a] * *ph).re;
+                c[a][1] += (wr[2 * a + 1] * *ph).re;
+            }
+            *ph *= ro;
+        }
+        let mut gain = 0.0;
+        for a in 0..axes {
+            let [g00, g01, g11] = g[a];
+            let det = g00 * g11 - g01 * g01;
+            if det > 0.0 {
+                let [c0, c1] = c[a];
+                gain += (g11 * c0 * c0 - 2.0 * g01 * c0 * c1 + g00 * c1 * c1) / det;
+            }
+        }
+        if gain > best.0 {
+            best = (gain, first + j as f64 * step);
+        }
+    }
+    best
+}
+
+/// Compass search of the ring's gain over `(nu, ln s, strike)` from `mode`
+/// with initial steps `steps`, halved when no move improves, until the
+/// step in `ln s` is below [`RING_SEARCH_TOLERANCE`]; moves outside
+/// [`ring_admissible`] are refused. Written here: a 3-parameter box-bounded
+/// search whose every evaluation is one pass over the rows; a general
+/// optimiser crate would add a dependency for these twenty lines.
+fn compass(
+    rows: &RingRows<'_>,
+    res: &[Complex<f64>],
+    mut mode: RingMode,
+    mut steps: [f64; 3],
+    (kmin, kmax): (f64, f64),
+    basis: &mut Vec<[Complex<f64>; 2]>,
+) -> (RingMode, f64) {
+    let mut best = ring_gain(rows, res, mode, basis);
+    while steps[1] >= RING_SEARCH_TOLERANCE {
+        let mut improved = false;
+        for dim in 0..3 {
+            for sign in [-1.0, 1.0] {
+                let mut m = mode;
+                match dim {
+                    0 => m.nu += sign * steps[0],
+                    1 => m.s *= (sign * steps[1]).exp(),
+                    _ => m.strike_rad += sign * steps[2],
+                }
+                if !ring_admissible(m.nu, m.s, kmin, kmax) {
+                    continue;
+                }
+                let g = ring_gain(rows, res, m, basis);
+                if g > best {
+                    (best, mode) = (g, m);
+                    improved = true;
+                }
+            }
+        }
+        if !improved {
+            steps.iter_mut().for_each(|v| *v *= 0.5);
+        }
+    }
+    (mode, best)
+}
+
+/// Smallest step in the log of the decay rate at which [`compass`] stops
+/// (dimensionless): 1 % of the decay, well inside its uncertainty at the
+/// bench's hundreds of orders read.
+const RING_SEARCH_TOLERANCE: f64 = 0.01;
+
+/// Share of the plain fit's residual excess that the coarse ring search
+/// must explain for the search to go on (dimensionless): the final fit
+/// must explain [`RING_MIN_EXPLAINED_FRACTION`]; on the independent
+/// generator's impacts the coarse grid alone explains 70-90 %.
+const RING_COARSE_MIN_FRACTION: f64 = 0.5;
+
+/// Damping ratios of the coarse ring search (dimensionless), spanning
+/// [`RING_DAMPING_RANGE`] in factors of about 2.5.
+const RING_COARSE_DAMPING: [f64; 3] = [0.02, 0.05, 0.12];
+
+/// Per stage, the chi-square of its pulse coefficients given the other
+/// stages' and one structural mode's free decay from the strike on, fitted
+/// jointly (per axis the mode's own cosine and sine amplitudes; its
+/// frequency, damping and strike angle searched on the residual of the
+/// stages' part, which the ring dominates, alternating with the joint
+/// fit), with the joint explained chi-square and the mode. The strike is
+/// searched within `reach_rad` of `theta_rad`. `None` when no admissible
+/// mode explains [`RING_MIN_EXPLAINED_FRACTION`] of what the plain fit
+/// leaves over the noise.
+fn modal_ring_fit(
+    rows: &RingRows<'_>,
+    a_mat: &DMatrix<f64>,
+    b_vec: &DVector<f64>,
+    ns: usize,
+    theta_rad: f64,
+    reach_rad: f64,
+    start: RingSearch,
+) -> Option<(Vec<f64>, f64, RingMode)> {
+    let (axes, np) = (rows.axes, rows.np);
+    let n_rows = rows.k.len();
+    if n_rows == 0 || start == RingSearch::Off {
+        return None;
+    }
+    let bounds = (*rows.k.first()? as f64, *rows.k.last()? as f64);
+    let total: f64 = rows.x.iter().map(|v| v.norm_sqr()).sum();
+    let live = rows.s.iter().filter(|&&v| v > 0.0).count() as f64;
+    let plain_explained = solve_stages(a_mat, b_vec, ns)?.1;
+    let excess = total - plain_explained - live;
+    if excess <= 0.0 {
+        return None;
+    }
+    let mut stage_coef: Vec<f64> = a_mat
+        .clone()
+        .cholesky()?
+        .solve(b_vec)
+        .iter()
+        .copied()
+        .collect();
+    let mut res = vec![Complex::<f64>::default(); n_rows * axes];
+    let residual = |coef: &[f64], res: &mut [Complex<f64>]| {
+        for r in 0..n_rows {
+            for a in 0..axes {
+                let p = &rows.p[(r * axes + a) * np..(r * axes + a + 1) * np];
+                let fit: Complex<f64> = p.iter().zip(coef).map(|(p, c)| p * c).sum();
+                res[r * axes + a] = rows.x[r * axes + a] - fit;
+            }
+        }
+    };
+    residual(&stage_coef, &mut res);
+    let mut basis = Vec::with_capacity(n_rows);
+    let (mut mode, mut steps) = match start {
+        RingSearch::From(mode) => (mode, [mode.s / 16.0, 0.03, 0.03 / mode.s.max(1.0)]),
+        _ => {
+            // Starts: the two highest peaks of the residual's power
+            // (smoothed over a few orders), each with damping ratios and
+            // strike angles around the pulse's.
+            let power: Vec<f64> = (0..n_rows)
+                .map(|r| (0..axes).map(|a| res[r * axes + a].norm_sqr()).sum())
+                .collect();
+            let mut smooth: Vec<(usize, f64)> = Vec::with_capacity(n_rows);
+            let (mut lo, mut hi, mut acc) = (0usize, 0usize, 0.0);
+            for r in 0..n_rows {
+                let k = rows.k[r];
+                while hi < n_rows && rows.k[hi] <= k + RING_PEAK_HALF_WIDTH_ORDERS {
+                    acc += power[hi];
+                    hi += 1;
+                }
+                while rows.k[lo] + RING_PEAK_HALF_WIDTH_ORDERS < k {
+                    acc -= power[lo];
+                    lo += 1;
+                }
+                smooth.push((k, acc));
+            }
+            smooth.sort_by(|a, b| b.1.total_cmp(&a.1));
+            let mut peaks: Vec<usize> = Vec::new();
+            for &(k, _) in &smooth {
+                if peaks
+                    .iter()
+                    .all(|&q| q.abs_diff(k) > 6 * RING_PEAK_HALF_WIDTH_ORDERS)
+                {
+                    peaks.push(k);
+                }
+                if peaks.len() == RING_PEAK_STARTS {
+                    break;
+                }
+            }
+            let mut best: Option<(f64, RingMode)> = None;
+            for &k0 in &peaks {
+                let nu = k0 as f64;
+                for zeta in RING_COARSE_DAMPING {
+                    let s = zeta * nu;
+                    if !ring_admissible(nu, s, bounds.0, bounds.1) {
+                        continue;
+                    }
+                    // Strike angles a quarter of the decay's phase apart
+                    // across the band (`0.5 / s` rad).
+                    let step = 0.5 / s;
+                    let n = (2.0 * reach_rad / step).ceil() as usize + 1;
+                    let (g, strike_rad) = ring_gain_scan(
+                        rows,
+                        &res,
+                        (nu, s),
+                        (theta_rad - reach_rad, step, n),
+                        &mut basis,
+                    );
+                    if best.is_none_or(|b| g > b.0) {
+                        best = Some((g, RingMode { nu, s, strike_rad }));
+                    }
+                }
+            }
+            let (g, mode) = best?;
+            if g < RING_COARSE_MIN_FRACTION * excess {
+                return None;
+            }
+            (mode, [mode.s / 4.0, 0.25, 0.25 / mode.s])
+        }
+    };
+    let mut joint = None;
+    for _ in 0..RING_ALTERNATIONS {
+        mode = compass(rows, &res, mode, steps, bounds, &mut basis).0;
+        steps = [mode.s / 16.0, 0.03, 0.03 / mode.s];
+        let (m, b) = ring_joint_normal(rows, a_mat, b_vec, mode, &mut basis);
+        let Some(chol) = m.clone().cholesky() else {
+            break;
+        };
+        let coef = chol.solve(&b);
+        stage_coef.copy_from_slice(&coef.as_slice()[..np]);
+        residual(&stage_coef, &mut res);
+        joint = Some((m, b));
+    }
+    let (m, b) = joint?;
+    let (chi2, joint_explained) = solve_stages(&m, &b, ns)?;
+    // The ring is modelled only when one mode's free decay explains what
+    // the plain fit leaves over the noise.
+    (joint_explained - plain_explained >= RING_MIN_EXPLAINED_FRACTION * excess).then_some((
+        chi2,
+        joint_explained,
+        mode,
+    ))
+}
+
+/// Half-width, in orders, over which the residual's power is smoothed to
+/// find the ring's peak (a ring's band is `2 s`, tens of orders on the
+/// bench).
+const RING_PEAK_HALF_WIDTH_ORDERS: usize = 5;
+
+/// Peaks of the residual's power the ring search starts from.
+const RING_PEAK_STARTS: usize = 3;
+
+/// Damping ratios a housing's ring may have (dimensionless): lightly
+/// damped structural modes, 0.5-15 % of critical (bolted steel and cast
+/// housings are typically 1-10 %); beyond, a decay within a few cycles is
+/// no ring but a pulse, which the stages' patterns or a misfit of them
+/// explain (the misfit of the tests' strong synthetic fault, 1 rad of
+/// phase and full amplitude modulation, fits best at the bound when it is
+/// 0.25).
+const RING_DAMPING_RANGE: (f64, f64) = (0.005, 0.15);
+
+/// Whether a mode of order `nu` and decay `s` (per radian of the shaft) is a
+/// ring the fit may model: damping in [`RING_DAMPING_RANGE`], its frequency
+/// within the orders read, and decayed within one revolution (to 1 % by
+/// `2 pi`, `s >= ln(100) / 2 pi`) so that one strike's ring does not reach
+/// the next.
+fn ring_admissible(nu: f64, s: f64, kmin: f64, kmax: f64) -> bool {
+    let zeta = s / (nu * nu + s * s).sqrt();
+    (kmin..=kmax).contains(&nu)
+        && (RING_DAMPING_RANGE.0..=RING_DAMPING_RANGE.1).contains(&zeta)
+        && s * std::f64::consts::TAU >= 100f64.ln()
+}
+
+/// Share of the plain fit's residual power over the noise (whitened, so
+/// the noise is one per read cell) that one mode's free decay must explain
+/// for the ring to be modelled (dimensionless). Measured: 0.993-1.018 on
+/// the independent generator's impact recordings (gear 2 at 20 dB, N = 16;
+/// the share exceeds 1 by the noise the fit also takes), 0.01-0.92 where
+/// the residual is something else: the misfit of a 1 rad phase and full
+/// amplitude pulse (the tests' strong synthetic fault), noise. Between
+/// them, 0.95 keeps a ring the model describes and leaves the rest to the
+/// projection.
+const RING_MIN_EXPLAINED_FRACTION: f64 = 0.95;
+
+/// Ring searches alternated with the joint fit in [`modal_ring_fit`].
+const RING_ALTERNATIONS: usize = 3;
+
+/// Normal equations of the stages' pulses (`a_mat`, `b_vec`) and one mode's
+/// free decay per axis ([`ring_basis`]), the mode's `2 axes` columns last;
+/// `basis` is scratch.
+fn ring_joint_normal(
+    rows: &RingRows<'_>,
+    a_mat: &DMatrix<f64>,
+    b_vec: &DVector<f64>,
+    mode: RingMode,
+    basis: &mut Vec<[Complex<f64>; 2]>,
+) -> (DMatrix<f64>, DVector<f64>) {
+    let (axes, np) = (rows.axes, rows.np);
+    let nm = np + 2 * axes;
+    let mut m = DMatrix::<f64>::zeros(nm, nm);
+    let mut b = DVector::<f64>::zeros(nm);
+    m.view_mut((0, 0), (np, np)).copy_from(a_mat);
+    b.rows_mut(0, np).copy_from(b_vec);
+    ring_basis(rows.k, mode, basis);
+    for (r, u) in basis.iter().enumerate() {
+        for a in 0..axes {
+            let sc = rows.s[r * axes + a];
+            if sc == 0.0 {
+                continue;
+            }
+            let x = rows.x[r * axes + a];
+            let p = &rows.p[(r * axes + a) * np..(r * axes + a + 1) * np];
+            for j in 0..2 {
+                let uj = u[j] * sc;
+                let col = np + 2 * a + j;
+                b[col] += (uj.conj() * x).re;
+                for (i, pi) in p.iter().enumerate() {
+                    m[(i, col)] += (pi.conj() * uj).re;
+                }
+                for j2 in j..2 {
+                    m[(col, np + 2 * a + j2)] += (uj.conj() * u[j2] * sc).re;
+                }
+            }
+        }
+    }
+    for i in 0..nm {
+        for j in 0..i {
+            m[(i, j)] = m[(j, i)];
+        }
+        // An axis read nowhere: its amplitudes are zero, not undefined.
+        if i >= np && m[(i, i)] == 0.0 {
+            m[(i, i)] = 1.0;
+        }
+    }
+    (m, b)
 }
 
 /// The normal equations' solution: per stage the chi-square of its two
@@ -629,7 +1217,12 @@ fn solve_stages(a_mat: &DMatrix<f64>, b_vec: &DVector<f64>, ns: usize) -> Option
     if live.is_empty() {
         return None;
     }
-    let idx: Vec<usize> = live.iter().flat_map(|&s| [2 * s, 2 * s + 1]).collect();
+    // Parameters beyond the stages' (a ring's) are nuisances, always kept.
+    let idx: Vec<usize> = live
+        .iter()
+        .flat_map(|&s| [2 * s, 2 * s + 1])
+        .chain(2 * ns..a_mat.nrows())
+        .collect();
     let a_live = a_mat.select_rows(&idx).select_columns(&idx);
     let b_live = b_vec.select_rows(&idx);
     let chol = a_live.cholesky()?;
@@ -991,11 +1584,12 @@ mod tests {
                 for j in 0..revs {
                     axis[k * revs + j] = gauss(&mut r);
                 }
-                // The ring: a mode of order k_r, H(k) = 2 zeta k_r k /
-                // (k_r^2 - k^2 + 2 i zeta k_r k) (1 at its peak).
+                // The ring: a mode of order k_r, H(k) = 2 i zeta k_r k /
+                // (k_r^2 - k^2 + 2 i zeta k_r k) (1 at its peak; causal:
+                // the free decay from the strike on, `s = i k`).
                 let (k_r, zeta) = (400.0, 0.05);
                 let kf = k as f64;
-                let h_mode = Complex::new(2.0 * zeta * k_r * kf, 0.0)
+                let h_mode = Complex::new(0.0, 2.0 * zeta * k_r * kf)
                     / Complex::new(k_r * k_r - kf * kf, 2.0 * zeta * k_r * kf);
                 let direction = [0.8, 0.5, 0.33][a % 3];
                 axis[k * revs] +=
@@ -1038,15 +1632,60 @@ mod tests {
     /// modulation of the stage with more teeth).
     #[test]
     fn joint_fit_discounts_a_ringing_mode_every_axis_sees() {
-        for pulsed in [0, 1] {
+        for (pulsed, ring) in [0, 1]
+            .into_iter()
+            .flat_map(|p| [(p, RingSearch::Off), (p, RingSearch::Search)])
+        {
             let (spec, stages) = two_stage_spectra(pulsed, false, 0.05, 1.0, (3, 0.8), 21, 2.0);
-            let fit = stage_pulse_fit(&spec, &stages, 1.0, spec.max_order() as f64);
-            let projected = fit.ringing_mode_chi2.clone().expect("the mode stands out");
-            let case = format!("pulsed {pulsed}: {:?} -> {projected:?}", fit.per_stage_chi2);
-            assert!(projected[pulsed] > 100.0, "{case}");
-            assert!(projected[1 - pulsed] < 13.8, "{case}");
-            // Unprojected, the ring reads as the other stage's modulation.
-            assert!(fit.per_stage_chi2[1 - pulsed] > 1000.0, "{case}");
+            let fit = stage_pulse_fit(&spec, &stages, 1.0, spec.max_order() as f64, ring);
+            let read = fit.ringing_mode_chi2.clone().expect("the mode stands out");
+            let case = format!(
+                "pulsed {pulsed} {ring:?}: {:?} -> {read:?}",
+                fit.per_stage_chi2
+            );
+            assert!(read[pulsed] > 100.0, "{case}");
+            assert!(read[1 - pulsed] < 13.8, "{case}");
+            // Plain, the ring reads as the other stage's modulation.
+            assert!(fit.per_stage_chi2[1 - pulsed] > 100.0, "{case}");
+            // Searched, the ring is modelled: order 400, damping 0.05.
+            if ring == RingSearch::Search {
+                let mode = fit.ring_mode.expect("a ring is modelled");
+                let zeta = mode.s / mode.nu;
+                assert!(
+                    (mode.nu - 400.0).abs() < 2.0 && (zeta - 0.05).abs() < 0.005,
+                    "{mode:?}"
+                );
+            }
+        }
+    }
+
+    /// With the ring modelled as a mode's free decay, the pulsed stage reads
+    /// what it reads without any ring (the AM's own chi-square, within its
+    /// noise), where projecting the ring's direction out takes part of it
+    /// with it; the other stage stays at its null.
+    #[test]
+    fn modelled_ring_leaves_the_pulse_as_without_a_ring() {
+        for pulsed in [0, 1] {
+            let run = |ring: f64, search: RingSearch| {
+                let (spec, stages) =
+                    two_stage_spectra(pulsed, false, 0.05, 1.0, (3, 0.8), 21, ring);
+                stage_pulse_fit(&spec, &stages, 1.0, spec.max_order() as f64, search)
+            };
+            let clean = run(0.0, RingSearch::Off).per_stage_chi2;
+            let rung = run(2.0, RingSearch::Search);
+            let modelled = rung.ringing_mode_chi2.clone().expect("modelled");
+            let projected = run(2.0, RingSearch::Off)
+                .ringing_mode_chi2
+                .expect("projected");
+            let case = format!(
+                "pulsed {pulsed}: clean {clean:?}, modelled {modelled:?}, projected {projected:?}"
+            );
+            assert!(rung.ring_mode.is_some(), "{case}");
+            // Measured 0.97 and 0.90 of the clean chi-square (projected:
+            // 0.82 and 0.60).
+            assert!(modelled[pulsed] > 0.85 * clean[pulsed], "{case}");
+            assert!(projected[pulsed] < modelled[pulsed], "{case}");
+            assert!(modelled[1 - pulsed] < 13.8, "{case}");
         }
     }
 
@@ -1069,7 +1708,7 @@ mod tests {
                 };
                 let (spec, stages) = two_stage_spectra(pulsed, phase, depth, 1.0, shape, seed, 0.0);
                 let top = spec.max_order() as f64;
-                let fit = stage_pulse_fit(&spec, &stages, 1.0, top);
+                let fit = stage_pulse_fit(&spec, &stages, 1.0, top, RingSearch::Off);
                 let other = 1 - pulsed;
                 let case = format!(
                     "{shape:?} pulsed {pulsed}, phase {phase}: {:?}",
@@ -1077,7 +1716,8 @@ mod tests {
                 );
                 assert!(fit.per_stage_chi2[pulsed] > 100.0, "{case}");
                 assert!(fit.per_stage_chi2[other] < 13.8, "{case}");
-                let alone = stage_pulse_fit(&spec, &stages[other..=other], 1.0, top);
+                let alone =
+                    stage_pulse_fit(&spec, &stages[other..=other], 1.0, top, RingSearch::Off);
                 leaked = leaked.max(alone.per_stage_chi2[0]);
             }
             if shape.0 == 1 {

@@ -39,8 +39,13 @@
 //!   their joint fit, is itself significant ([`both_stages_modulated_sd`]):
 //!   both meshes carry the modulation. Where the shaft's envelope item
 //!   is significant (impacts), the demodulation's excess is the joint fit's
-//!   with the ringing mode every axis sees projected out
-//!   ([`super::demod::RINGING_MODE_EXCESS`]).
+//!   with the ring modelled as a structural mode's free decay
+//!   ([`super::demod::RING_MODELLED_EXCESS`]), and then the sidebands'
+//!   direction is not read first (the ring moves it too: on the
+//!   independent generator's impacts it named the wrong gear of the two
+//!   in 3 of 16 recordings at 20 dB); where no ring could be modelled, the
+//!   joint fit's with the ringing mode every axis sees projected out
+//!   ([`super::demod::RINGING_MODE_EXCESS`]), after the direction.
 
 use super::comb::StageModulation;
 use super::{Evidence, EvidenceKind};
@@ -261,6 +266,17 @@ fn ringing_mode_excess(e: &Evidence) -> Option<f64> {
     })
 }
 
+/// A demodulation item's excess with the ring modelled, when its joint fit
+/// modelled one.
+fn ring_modelled_excess(e: &Evidence) -> Option<f64> {
+    e.backing.iter().find_map(|b| match b {
+        super::Backing::Value { name, value } if name == super::demod::RING_MODELLED_EXCESS => {
+            Some(*value)
+        }
+        _ => None,
+    })
+}
+
 /// Gears of `shaft`, likelier first, and how they were told (module docs).
 /// `impacts`: the shaft's envelope item is significant.
 fn name_gears(
@@ -296,8 +312,16 @@ fn name_gears(
             "single gear on the shaft".into(),
         );
     }
-    if let Some(named) = named_by_direction(modulation, shaft) {
-        return named;
+    // A modelled ring: the demodulation read around it decides (the ring
+    // moves the sidebands' direction across the axes too).
+    let ring_modelled = impacts
+        && evidence
+            .iter()
+            .any(|e| e.shaft == shaft && ring_modelled_excess(e).is_some());
+    if !ring_modelled {
+        if let Some(named) = named_by_direction(modulation, shaft) {
+            return named;
+        }
     }
     // Stage-specific items: per gear, the largest excess over its null.
     // The demodulation of each mesh when every meshing gear has one: its
@@ -323,7 +347,9 @@ fn name_gears(
         // Where the envelope shows impacts, the demodulation's joint fit
         // with the ringing mode projected out (`demod` module docs).
         let excess = if impacts && e.kind == EvidenceKind::Demodulation {
-            ringing_mode_excess(e).unwrap_or(e.excess_sd)
+            ring_modelled_excess(e)
+                .or_else(|| ringing_mode_excess(e))
+                .unwrap_or(e.excess_sd)
         } else {
             e.excess_sd
         };
@@ -466,6 +492,50 @@ mod tests {
         // Without gear 3's demodulation the combs count again.
         let f = fuse(&evidence[..3], &[], &kin, RECORDING_FALSE_ALARM_RATE);
         assert_eq!(f.suspected_gears, vec![3], "{:?}", f.gear_basis);
+    }
+
+    /// Where the envelope shows impacts and the demodulation modelled the
+    /// ring, its excess names the gear before the sidebands' direction
+    /// (which the ring moves too); without impacts the direction decides.
+    #[test]
+    fn a_modelled_ring_names_before_the_direction() {
+        let kin = crate::gearbox::Gearbox::seed_bench()
+            .kinematics(35.0)
+            .expect("bench kinematics");
+        // The direction fits gear 2's mesh decisively.
+        let m = [
+            stage(2, 0, chi2_at(0.5, 12), 12),
+            stage(3, 1, chi2_at(9.0, 18), 18),
+        ];
+        let mut evidence = vec![
+            item(EvidenceKind::Demodulation, 2, 0, 15.0),
+            item(EvidenceKind::Demodulation, 3, 1, 2.0),
+        ];
+        // With the ring modelled, gear 3's mesh carries the modulation.
+        for (e, modelled) in evidence.iter_mut().zip([1.0, 12.0]) {
+            e.backing.push(super::super::Backing::Value {
+                name: super::super::demod::RING_MODELLED_EXCESS.into(),
+                value: modelled,
+            });
+        }
+        let f = fuse(&evidence, &m, &kin, RECORDING_FALSE_ALARM_RATE);
+        assert_eq!(f.suspected_gears, vec![2], "{:?}", f.gear_basis);
+        let mut envelope = item(EvidenceKind::Envelope, 0, 0, 20.0);
+        envelope.stage_index = None;
+        envelope.gear = None;
+        evidence.push(envelope);
+        let f = fuse(&evidence, &m, &kin, RECORDING_FALSE_ALARM_RATE);
+        assert_eq!(f.suspected_gears, vec![3], "{:?}", f.gear_basis);
+        // A projected ring (no model) leaves the direction first.
+        for e in evidence.iter_mut() {
+            for b in e.backing.iter_mut() {
+                if let super::super::Backing::Value { name, .. } = b {
+                    *name = super::super::demod::RINGING_MODE_EXCESS.into();
+                }
+            }
+        }
+        let f = fuse(&evidence, &m, &kin, RECORDING_FALSE_ALARM_RATE);
+        assert_eq!(f.suspected_gears, vec![2], "{:?}", f.gear_basis);
     }
 
     /// Where the shaft's envelope shows impacts, the demodulation's excess
