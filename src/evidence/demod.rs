@@ -389,6 +389,18 @@ pub fn demod_items(
                 name: name.into(),
                 value: chi2.max(0.0).sqrt(),
             });
+            // The mode itself, for the engineer: a housing resonance rung
+            // once per turn of this shaft.
+            if let Some(mode) = ringing.ring_mode {
+                item.backing.push(Backing::Value {
+                    name: "ring modelled: damped frequency, Hz".into(),
+                    value: mode.nu * spec.shaft_freq_hz,
+                });
+                item.backing.push(Backing::Value {
+                    name: "ring modelled: damping ratio (dimensionless)".into(),
+                    value: mode.s / mode.nu.hypot(mode.s),
+                });
+            }
         }
     }
     out

@@ -969,14 +969,14 @@ fn target_false_alarms_healthy_all_confounders() {
 
 /// Passes on its 24 recordings (the gear named in at least 19 of the
 /// detected, consistent with 90 %); the rates table's 200 per row still has
-/// the gear named in 64-73 % of AM + impact faults on gears 2 and 3 at 3 dB.
+/// the gear named in 70-82 % of AM + impact faults on gears 2 and 3 at 3 dB.
 #[test]
 fn target_detection_am_impact_3db() {
     check_detection(3, FaultKind::AmImpact, 3.0);
 }
 
 #[test]
-#[ignore = "fails on naming only: 24 of 24 moderate impact faults detected at 3 dB, the gear named first in 16 (target 90 %: 19; an impact without modulation does not tell gears 2 and 3 apart)"]
+#[ignore = "fails on naming only: 24 of 24 moderate impact faults detected at 3 dB, the gear named first in 17 (target 90 %: 19; what tells gears 2 and 3 apart, the faulty mesh's 0.1 AM read around the modelled ring, is under the noise at 3 dB)"]
 fn target_detection_impact_3db() {
     check_detection(4, FaultKind::Impact, 3.0);
 }
@@ -984,6 +984,54 @@ fn target_detection_impact_3db() {
 #[test]
 fn target_detection_phase_6db() {
     check_detection(5, FaultKind::Phase, 6.0);
+}
+
+/// An impact rings the generator's first housing resonance once per turn of
+/// the broken gear's shaft: the demodulation models that ring as a mode's
+/// free decay (`demod::modal_ring_fit`), and the mode it reports is the
+/// generator's resonance (damped frequency within 2 %, damping within a
+/// quarter), with the gear read around it named first. Six recordings of
+/// the impact gear 3 row at 20 dB; the ring must be found in five.
+#[test]
+fn impact_ring_is_modelled_at_the_generators_resonance() {
+    use gearfault::evidence::{Backing, EvidenceKind};
+    let gb = gearbox();
+    let (row, base) = named_row("impact gear 3 20 dB");
+    let value = |backing: &[Backing], name: &str| {
+        backing.iter().find_map(|b| match b {
+            Backing::Value { name: n, value } if n == name => Some(*value),
+            _ => None,
+        })
+    };
+    let mut found = 0;
+    let mut named = 0;
+    for seed in base..base + 6 {
+        let g = generate(&gb, &row_options(&row, seed), seed);
+        let d = diagnose_row(&gb, &row, &g).expect("diagnosis");
+        let truth = g.truth.resonances[0];
+        let damped_hz = truth.freq_hz * (1.0 - truth.damping * truth.damping).sqrt();
+        let ring = d
+            .evidence
+            .iter()
+            .filter(|e| e.kind == EvidenceKind::Demodulation && e.shaft == "intermediate")
+            .find_map(|e| {
+                Some((
+                    value(&e.backing, "ring modelled: damped frequency, Hz")?,
+                    value(&e.backing, "ring modelled: damping ratio (dimensionless)")?,
+                ))
+            });
+        if let Some((f_hz, zeta)) = ring {
+            assert!(
+                (f_hz / damped_hz - 1.0).abs() < 0.02 && (zeta / truth.damping - 1.0).abs() < 0.25,
+                "seed {seed}: ring {f_hz:.1} Hz, damping {zeta:.3}; the generator's {damped_hz:.1} Hz, {:.3}",
+                truth.damping
+            );
+            found += 1;
+        }
+        named += usize::from(d.suspected_gears.first() == Some(&3));
+    }
+    assert!(found >= 5, "the ring modelled in {found} of 6");
+    assert!(named >= 5, "gear 3 named first in {named} of 6");
 }
 
 // ---------------------------------------------------------------------------
