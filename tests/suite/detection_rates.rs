@@ -1498,7 +1498,8 @@ fn explain_rates_row() {
 /// naming on the suspected shaft (direction fits, per-stage items' excess).
 /// `GF_NORES=1` turns the housing resonances off (impacts then do not ring:
 /// the fault's modulation alone); `GF_SCALE=s` sets the fault's size to `s`
-/// times the kind's moderate one.
+/// times the kind's moderate one; `GF_RING_ALL=1` has the impacts ring every
+/// resonance, not the first only.
 /// `GF_ROW='AM+impact gear 2 20 dB' GF_RATES_N=20 cargo test --release --test suite -- --ignored detection_rates::naming_probe --nocapture`
 #[test]
 #[ignore = "diagnostic: the naming inputs of one fault row"]
@@ -1511,6 +1512,7 @@ fn naming_probe() {
         .into_par_iter()
         .map(|seed| {
             let mut options = row_options(&row, seed);
+            options.ring_every_resonance = std::env::var("GF_RING_ALL").is_ok();
             if let Some(scale) = std::env::var("GF_SCALE")
                 .ok()
                 .and_then(|v| v.parse::<f64>().ok())
@@ -1526,8 +1528,9 @@ fn naming_probe() {
             let d = diagnose_row(&gb, &row, &g).unwrap();
             let truth = g.truth.fault.map(|f| f.gear);
             let mut s = format!(
-                "seed {seed} res {:.0} Hz truth {:?} named {:?} ({})\n",
+                "seed {seed} res {:.0} Hz (of {}) truth {:?} named {:?} ({})\n",
                 g.truth.resonances.first().map_or(0.0, |r| r.freq_hz),
+                g.truth.resonances.len(),
                 truth,
                 d.suspected_gears,
                 d.fusion.gear_basis.clone().unwrap_or_default()

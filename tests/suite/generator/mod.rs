@@ -360,6 +360,9 @@ pub struct GenOptions {
     pub n_axes: usize,
     /// Housing resonances on (default); off: a flat path, `H = 1`.
     pub resonances: bool,
+    /// A fault's impacts ring every housing resonance (each with the same
+    /// peak) instead of the first only (default off).
+    pub ring_every_resonance: bool,
     /// Mesh harmonics per stage at most (default: all below the anti-alias limit).
     pub max_harmonics: Option<usize>,
     /// Only these stages sound (default all); for analytic tests.
@@ -389,6 +392,7 @@ impl Default for GenOptions {
             confounders: Confounders::NONE,
             n_axes: 3,
             resonances: true,
+            ring_every_resonance: false,
             max_harmonics: None,
             stages: None,
             axis_gains: true,
@@ -888,8 +892,15 @@ pub fn generate(gearbox: &Gearbox, options: &GenOptions, seed: u64) -> Generated
         let mesh_rms = mean_square(&gear_sig).sqrt();
         let ring_res = resonances.first().copied();
         if let (Some(r), Some(s)) = (ring_res, size) {
-            for &ti in &fault_impacts {
-                r.ring(&mut gear_sig, fs, ti, s.impact_rel * mesh_rms);
+            let rung: &[Resonance] = if options.ring_every_resonance {
+                &resonances
+            } else {
+                std::slice::from_ref(&r)
+            };
+            for r in rung {
+                for &ti in &fault_impacts {
+                    r.ring(&mut gear_sig, fs, ti, s.impact_rel * mesh_rms);
+                }
             }
         }
         let p_gear = mean_square(&gear_sig);
