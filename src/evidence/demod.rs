@@ -123,7 +123,9 @@
 //! compass search), alternating with the joint fit. The ring is kept only
 //! when it is admissible (damping 0.5-15 %, decayed within a turn) and
 //! explains at least [`RING_MIN_EXPLAINED_FRACTION`] of what the plain fit
-//! leaves over the noise; else the projection stands. The stages are then
+//! leaves over the noise; where one mode falls short, a second struck at
+//! the same angle is searched on what is left ([`RING_MAX_MODES`]); else
+//! the projection stands. The stages are then
 //! read again with the pulses centred on the ring's strike, which locates
 //! the tooth better than the template's angle grid. docs/decision-rule.md
 //! section 4 gives the naming rule and its measured rates.
@@ -360,7 +362,7 @@ pub fn demod_items(
                     &stages,
                     mode.strike_rad,
                     top,
-                    RingSearch::From(mode),
+                    RingSearch::From(mode, searched.ring_second),
                 ));
             }
             fits.push(searched);
@@ -399,6 +401,12 @@ pub fn demod_items(
                 item.backing.push(Backing::Value {
                     name: "ring modelled: damping ratio (dimensionless)".into(),
                     value: mode.s / mode.nu.hypot(mode.s),
+                });
+            }
+            if let Some(mode) = ringing.ring_second {
+                item.backing.push(Backing::Value {
+                    name: "ring modelled: second mode's damped frequency, Hz".into(),
+                    value: mode.nu * spec.shaft_freq_hz,
                 });
             }
         }
@@ -443,8 +451,10 @@ struct StageFit {
     /// Explained chi-square of the reading behind `ringing_mode_chi2`
     /// (with a modelled ring, the joint fit's; else `explained`).
     ring_explained: f64,
-    /// The modelled ring, when one was.
+    /// The modelled ring's (first) mode, when one was.
     ring_mode: Option<RingMode>,
+    /// Its second mode, when it took two.
+    ring_second: Option<RingMode>,
 }
 
 /// Half-width, in orders, of the neighbourhood whose surrogate power
@@ -496,6 +506,7 @@ fn stage_pulse_fit(
         ringing_mode_chi2: None,
         ring_explained: 0.0,
         ring_mode: None,
+        ring_second: None,
     };
     // Every carrier order of every stage (read or not), for each order's
     // nearest: sidebands near an unread carrier (a coincident one, whose
@@ -723,21 +734,22 @@ fn stage_pulse_fit(
             modal_ring_fit(&rows, &a_mat, &b_vec, ns, theta_rad, reach, start)
         }
     };
-    let (ringing_mode_chi2, ring_explained, ring_mode) = match (modal, projected) {
-        (Some((m, e, mode)), _) => (Some(m), e, Some(mode)),
+    let (ringing_mode_chi2, ring_explained, ring_modes) = match (modal, projected) {
+        (Some((m, e, modes)), _) => (Some(m), e, modes),
         (None, Some((a2, b2))) => (
             solve_stages(&a2, &b2, ns).map(|(chi2, _)| chi2),
             explained,
-            None,
+            Vec::new(),
         ),
-        (None, None) => (None, explained, None),
+        (None, None) => (None, explained, Vec::new()),
     };
     StageFit {
         per_stage_chi2,
         explained,
         ringing_mode_chi2,
         ring_explained,
-        ring_mode,
+        ring_mode: ring_modes.first().copied(),
+        ring_second: ring_modes.get(1).copied(),
     }
 }
 
@@ -771,8 +783,9 @@ enum RingSearch {
     Off,
     /// Searched from the residual.
     Search,
-    /// Refined from a mode found before.
-    From(RingMode),
+    /// Refined from the modes found before (the second, when there was
+    /// one, struck at the first's angle).
+    From(RingMode, Option<RingMode>),
 }
 
 /// The free decay's two basis coefficients at shaft order `k` for every
@@ -945,7 +958,7 @@ fn compass(
     let mut best = ring_gain(rows, res, mode, basis);
     while steps[1] >= RING_SEARCH_TOLERANCE {
         let mut improved = false;
-        for dim in 0..3 {
+        for dim in (0..3).filter(|&d| steps[d] > 0.0) {
             for sign in [-1.0, 1.0] {
                 let mut m = mode;
                 match dim {
@@ -1002,7 +1015,7 @@ fn modal_ring_fit(
     theta_rad: f64,
     reach_rad: f64,
     start: RingSearch,
-) -> Option<(Vec<f64>, f64, RingMode)> {
+) -> Option<(Vec<f64>, f64, Vec<RingMode>)> {
     let (axes, np) = (rows.axes, rows.np);
     let n_rows = rows.k.len();
     if n_rows == 0 || start == RingSearch::Off {
@@ -1016,7 +1029,7 @@ fn modal_ring_fit(
     if excess <= 0.0 {
         return None;
     }
-    let mut stage_coef: Vec<f64> = a_mat
+    let stage_coef: Vec<f64> = a_mat
         .clone()
         .cholesky()?
         .solve(b_vec)
@@ -1024,106 +1037,226 @@ fn modal_ring_fit(
         .copied()
         .collect();
     let mut res = vec![Complex::<f64>::default(); n_rows * axes];
-    let residual = |coef: &[f64], res: &mut [Complex<f64>]| {
-        for r in 0..n_rows {
-            for a in 0..axes {
-                let p = &rows.p[(r * axes + a) * np..(r * axes + a + 1) * np];
-                let fit: Complex<f64> = p.iter().zip(coef).map(|(p, c)| p * c).sum();
-                res[r * axes + a] = rows.x[r * axes + a] - fit;
-            }
-        }
-    };
-    residual(&stage_coef, &mut res);
     let mut basis = Vec::with_capacity(n_rows);
-    let (mut mode, mut steps) = match start {
-        RingSearch::From(mode) => (mode, [mode.s / 16.0, 0.03, 0.03 / mode.s.max(1.0)]),
+    residual_without(rows, &stage_coef, &[], None, &mut res, &mut basis);
+    let (first, second) = match start {
+        RingSearch::From(mode, second) => (mode, second),
         _ => {
-            // Starts: the two highest peaks of the residual's power
-            // (smoothed over a few orders), each with damping ratios and
-            // strike angles around the pulse's.
-            let power: Vec<f64> = (0..n_rows)
-                .map(|r| (0..axes).map(|a| res[r * axes + a].norm_sqr()).sum())
-                .collect();
-            let mut smooth: Vec<(usize, f64)> = Vec::with_capacity(n_rows);
-            let (mut lo, mut hi, mut acc) = (0usize, 0usize, 0.0);
-            for r in 0..n_rows {
-                let k = rows.k[r];
-                while hi < n_rows && rows.k[hi] <= k + RING_PEAK_HALF_WIDTH_ORDERS {
-                    acc += power[hi];
-                    hi += 1;
-                }
-                while rows.k[lo] + RING_PEAK_HALF_WIDTH_ORDERS < k {
-                    acc -= power[lo];
-                    lo += 1;
-                }
-                smooth.push((k, acc));
-            }
-            smooth.sort_by(|a, b| b.1.total_cmp(&a.1));
-            let mut peaks: Vec<usize> = Vec::new();
-            for &(k, _) in &smooth {
-                if peaks
-                    .iter()
-                    .all(|&q| q.abs_diff(k) > 6 * RING_PEAK_HALF_WIDTH_ORDERS)
-                {
-                    peaks.push(k);
-                }
-                if peaks.len() == RING_PEAK_STARTS {
-                    break;
-                }
-            }
-            let mut best: Option<(f64, RingMode)> = None;
-            for &k0 in &peaks {
-                let nu = k0 as f64;
-                for zeta in RING_COARSE_DAMPING {
-                    let s = zeta * nu;
-                    if !ring_admissible(nu, s, bounds.0, bounds.1) {
-                        continue;
-                    }
+            let (g, mode) = coarse_ring_search(
+                rows,
+                &res,
+                bounds,
+                |nu, s, basis| {
                     // Strike angles a quarter of the decay's phase apart
                     // across the band (`0.5 / s` rad).
                     let step = 0.5 / s;
                     let n = (2.0 * reach_rad / step).ceil() as usize + 1;
-                    let (g, strike_rad) = ring_gain_scan(
-                        rows,
-                        &res,
-                        (nu, s),
-                        (theta_rad - reach_rad, step, n),
-                        &mut basis,
-                    );
-                    if best.is_none_or(|b| g > b.0) {
-                        best = Some((g, RingMode { nu, s, strike_rad }));
-                    }
-                }
-            }
-            let (g, mode) = best?;
+                    ring_gain_scan(rows, &res, (nu, s), (theta_rad - reach_rad, step, n), basis)
+                },
+                &mut basis,
+            )?;
             if g < RING_COARSE_MIN_FRACTION * excess {
                 return None;
             }
-            (mode, [mode.s / 4.0, 0.25, 0.25 / mode.s])
+            (mode, None)
         }
     };
-    let mut joint = None;
-    for _ in 0..RING_ALTERNATIONS {
-        mode = compass(rows, &res, mode, steps, bounds, &mut basis).0;
-        steps = [mode.s / 16.0, 0.03, 0.03 / mode.s];
-        let (m, b) = ring_joint_normal(rows, a_mat, b_vec, mode, &mut basis);
-        let Some(chol) = m.clone().cholesky() else {
-            break;
-        };
-        let coef = chol.solve(&b);
-        stage_coef.copy_from_slice(&coef.as_slice()[..np]);
-        residual(&stage_coef, &mut res);
-        joint = Some((m, b));
+    let mut modes = vec![first];
+    modes.extend(second);
+    // Coefficients of the stages and of every mode's amplitudes.
+    let mut coef: Vec<f64> = stage_coef.clone();
+    coef.resize(np + 2 * axes * modes.len(), 0.0);
+    let mut fresh = start == RingSearch::Search;
+    loop {
+        let mut joint = None;
+        for _ in 0..RING_ALTERNATIONS {
+            for i in 0..modes.len() {
+                // The residual of everything but mode i.
+                residual_without(rows, &coef, &modes, Some(i), &mut res, &mut basis);
+                let m = modes[i];
+                // A first search moves in wide steps; a refinement in fine
+                // ones. Every mode is struck at the first's angle.
+                let steps = if fresh && i + 1 == modes.len() {
+                    [m.s / 4.0, 0.25, 0.25 / m.s]
+                } else {
+                    [m.s / 16.0, 0.03, 0.03 / m.s]
+                };
+                let steps = if i == 0 {
+                    steps
+                } else {
+                    [steps[0], steps[1], 0.0]
+                };
+                modes[i] = compass(rows, &res, m, steps, bounds, &mut basis).0;
+                if i == 0 {
+                    let strike = modes[0].strike_rad;
+                    modes.iter_mut().for_each(|m| m.strike_rad = strike);
+                }
+            }
+            fresh = false;
+            if modes.len() > 1 {
+                // The modes share the strike, which moves each mode's
+                // phases: refined on the joint fit's explained chi-square.
+                let explained_at = |strike: f64, basis: &mut Vec<[Complex<f64>; 2]>| {
+                    let moved: Vec<RingMode> = modes
+                        .iter()
+                        .map(|m| RingMode {
+                            strike_rad: strike,
+                            ..*m
+                        })
+                        .collect();
+                    let (m, b) = ring_joint_normal(rows, a_mat, b_vec, &moved, basis);
+                    m.cholesky().map_or(f64::MIN, |c| b.dot(&c.solve(&b)))
+                };
+                let mut strike = modes[0].strike_rad;
+                let mut best = explained_at(strike, &mut basis);
+                let mut step = 0.25 / modes.iter().map(|m| m.s).fold(0.0, f64::max);
+                while step * modes[0].nu > RING_SEARCH_TOLERANCE {
+                    let mut moved = false;
+                    for sign in [-1.0, 1.0] {
+                        let e = explained_at(strike + sign * step, &mut basis);
+                        if e > best {
+                            (best, strike, moved) = (e, strike + sign * step, true);
+                        }
+                    }
+                    if !moved {
+                        step *= 0.5;
+                    }
+                }
+                modes.iter_mut().for_each(|m| m.strike_rad = strike);
+            }
+            let (m, b) = ring_joint_normal(rows, a_mat, b_vec, &modes, &mut basis);
+            let Some(chol) = m.clone().cholesky() else {
+                break;
+            };
+            coef = chol.solve(&b).iter().copied().collect();
+            joint = Some((m, b));
+        }
+        let (m, b) = joint?;
+        let (chi2, joint_explained) = solve_stages(&m, &b, ns)?;
+        // The ring is modelled only when its modes' free decays explain
+        // what the plain fit leaves over the noise.
+        if joint_explained - plain_explained >= RING_MIN_EXPLAINED_FRACTION * excess {
+            return Some((chi2, joint_explained, modes));
+        }
+        if modes.len() >= RING_MAX_MODES {
+            return None;
+        }
+        // Another mode, struck at the same angle, on what is left.
+        residual_without(rows, &coef, &modes, None, &mut res, &mut basis);
+        let strike_rad = modes[0].strike_rad;
+        let (_, mode) = coarse_ring_search(
+            rows,
+            &res,
+            bounds,
+            |nu, s, basis| {
+                let m = RingMode { nu, s, strike_rad };
+                (ring_gain(rows, &res, m, basis), strike_rad)
+            },
+            &mut basis,
+        )?;
+        modes.push(mode);
+        coef.resize(np + 2 * axes * modes.len(), 0.0);
+        fresh = true;
     }
-    let (m, b) = joint?;
-    let (chi2, joint_explained) = solve_stages(&m, &b, ns)?;
-    // The ring is modelled only when one mode's free decay explains what
-    // the plain fit leaves over the noise.
-    (joint_explained - plain_explained >= RING_MIN_EXPLAINED_FRACTION * excess).then_some((
-        chi2,
-        joint_explained,
-        mode,
-    ))
+}
+
+/// Most modes a ring is modelled with ([`modal_ring_fit`]): an impact rings
+/// every mode of the housing it reaches; two cover the strongest pair, and
+/// each costs `2 axes` amplitudes more to the stages' fit.
+const RING_MAX_MODES: usize = 2;
+
+/// Coarse search of a mode: from the two highest peaks of the residual's
+/// power (smoothed over a few orders), at the damping ratios
+/// [`RING_COARSE_DAMPING`], `gain_at(nu, s, basis)` giving the gain and the
+/// strike angle there. The best gain and mode; `None` without an admissible
+/// start.
+fn coarse_ring_search(
+    rows: &RingRows<'_>,
+    res: &[Complex<f64>],
+    bounds: (f64, f64),
+    gain_at: impl Fn(f64, f64, &mut Vec<[Complex<f64>; 2]>) -> (f64, f64),
+    basis: &mut Vec<[Complex<f64>; 2]>,
+) -> Option<(f64, RingMode)> {
+    let axes = rows.axes;
+    let n_rows = rows.k.len();
+    let power: Vec<f64> = (0..n_rows)
+        .map(|r| (0..axes).map(|a| res[r * axes + a].norm_sqr()).sum())
+        .collect();
+    let mut smooth: Vec<(usize, f64)> = Vec::with_capacity(n_rows);
+    let (mut lo, mut hi, mut acc) = (0usize, 0usize, 0.0);
+    for r in 0..n_rows {
+        let k = rows.k[r];
+        while hi < n_rows && rows.k[hi] <= k + RING_PEAK_HALF_WIDTH_ORDERS {
+            acc += power[hi];
+            hi += 1;
+        }
+        while rows.k[lo] + RING_PEAK_HALF_WIDTH_ORDERS < k {
+            acc -= power[lo];
+            lo += 1;
+        }
+        smooth.push((k, acc));
+    }
+    smooth.sort_by(|a, b| b.1.total_cmp(&a.1));
+    let mut peaks: Vec<usize> = Vec::new();
+    for &(k, _) in &smooth {
+        if peaks
+            .iter()
+            .all(|&q| q.abs_diff(k) > 6 * RING_PEAK_HALF_WIDTH_ORDERS)
+        {
+            peaks.push(k);
+        }
+        if peaks.len() == RING_PEAK_STARTS {
+            break;
+        }
+    }
+    let mut best: Option<(f64, RingMode)> = None;
+    for &k0 in &peaks {
+        let nu = k0 as f64;
+        for zeta in RING_COARSE_DAMPING {
+            let s = zeta * nu;
+            if !ring_admissible(nu, s, bounds.0, bounds.1) {
+                continue;
+            }
+            let (g, strike_rad) = gain_at(nu, s, basis);
+            if best.is_none_or(|b| g > b.0) {
+                best = Some((g, RingMode { nu, s, strike_rad }));
+            }
+        }
+    }
+    best
+}
+
+/// `res = x - (the stages' pulses and every mode but `keep`)` at the
+/// coefficients `coef` (the stages' first, then each mode's `2 axes`).
+fn residual_without(
+    rows: &RingRows<'_>,
+    coef: &[f64],
+    modes: &[RingMode],
+    keep: Option<usize>,
+    res: &mut [Complex<f64>],
+    basis: &mut Vec<[Complex<f64>; 2]>,
+) {
+    let (axes, np) = (rows.axes, rows.np);
+    for (r, out) in res.chunks_mut(axes).enumerate() {
+        for (a, v) in out.iter_mut().enumerate() {
+            let p = &rows.p[(r * axes + a) * np..(r * axes + a + 1) * np];
+            let fit: Complex<f64> = p.iter().zip(coef).map(|(p, c)| p * c).sum();
+            *v = rows.x[r * axes + a] - fit;
+        }
+    }
+    for (i, &mode) in modes.iter().enumerate() {
+        if Some(i) == keep {
+            continue;
+        }
+        ring_basis(rows.k, mode, basis);
+        let c = &coef[np + 2 * axes * i..np + 2 * axes * (i + 1)];
+        for (r, u) in basis.iter().enumerate() {
+            for a in 0..axes {
+                let sc = rows.s[r * axes + a];
+                res[r * axes + a] -= (u[0] * c[2 * a] + u[1] * c[2 * a + 1]) * sc;
+            }
+        }
+    }
 }
 
 /// Half-width, in orders, over which the residual's power is smoothed to
@@ -1169,24 +1302,30 @@ const RING_MIN_EXPLAINED_FRACTION: f64 = 0.95;
 /// Ring searches alternated with the joint fit in [`modal_ring_fit`].
 const RING_ALTERNATIONS: usize = 3;
 
-/// Normal equations of the stages' pulses (`a_mat`, `b_vec`) and one mode's
-/// free decay per axis ([`ring_basis`]), the mode's `2 axes` columns last;
-/// `basis` is scratch.
+/// Normal equations of the stages' pulses (`a_mat`, `b_vec`) and each
+/// mode's free decay per axis ([`ring_basis`]), each mode's `2 axes`
+/// columns after the stages'; `basis` is scratch.
 fn ring_joint_normal(
     rows: &RingRows<'_>,
     a_mat: &DMatrix<f64>,
     b_vec: &DVector<f64>,
-    mode: RingMode,
+    modes: &[RingMode],
     basis: &mut Vec<[Complex<f64>; 2]>,
 ) -> (DMatrix<f64>, DVector<f64>) {
     let (axes, np) = (rows.axes, rows.np);
-    let nm = np + 2 * axes;
+    let nm = np + 2 * axes * modes.len();
     let mut m = DMatrix::<f64>::zeros(nm, nm);
     let mut b = DVector::<f64>::zeros(nm);
     m.view_mut((0, 0), (np, np)).copy_from(a_mat);
     b.rows_mut(0, np).copy_from(b_vec);
-    ring_basis(rows.k, mode, basis);
-    for (r, u) in basis.iter().enumerate() {
+    let bases: Vec<Vec<[Complex<f64>; 2]>> = modes
+        .iter()
+        .map(|&mode| {
+            ring_basis(rows.k, mode, basis);
+            basis.clone()
+        })
+        .collect();
+    for r in 0..rows.k.len() {
         for a in 0..axes {
             let sc = rows.s[r * axes + a];
             if sc == 0.0 {
@@ -1194,15 +1333,23 @@ fn ring_joint_normal(
             }
             let x = rows.x[r * axes + a];
             let p = &rows.p[(r * axes + a) * np..(r * axes + a + 1) * np];
-            for j in 0..2 {
-                let uj = u[j] * sc;
-                let col = np + 2 * a + j;
-                b[col] += (uj.conj() * x).re;
-                for (i, pi) in p.iter().enumerate() {
-                    m[(i, col)] += (pi.conj() * uj).re;
-                }
-                for j2 in j..2 {
-                    m[(col, np + 2 * a + j2)] += (uj.conj() * u[j2] * sc).re;
+            for (mi, bi) in bases.iter().enumerate() {
+                for (j, &u) in bi[r].iter().enumerate() {
+                    let uj = u * sc;
+                    let col = np + 2 * axes * mi + 2 * a + j;
+                    b[col] += (uj.conj() * x).re;
+                    for (i, pi) in p.iter().enumerate() {
+                        m[(i, col)] += (pi.conj() * uj).re;
+                    }
+                    // Against this and later modes' columns of the same axis.
+                    for (mk, bk) in bases.iter().enumerate().skip(mi) {
+                        for (j2, &u2) in bk[r].iter().enumerate() {
+                            let col2 = np + 2 * axes * mk + 2 * a + j2;
+                            if col2 >= col {
+                                m[(col, col2)] += (uj.conj() * u2 * sc).re;
+                            }
+                        }
+                    }
                 }
             }
         }
@@ -1698,6 +1845,51 @@ mod tests {
             assert!(modelled[pulsed] > 0.85 * clean[pulsed], "{case}");
             assert!(projected[pulsed] < modelled[pulsed], "{case}");
             assert!(modelled[1 - pulsed] < 13.8, "{case}");
+        }
+    }
+
+    /// An impact that rings two modes (orders 400 and 650, struck at the
+    /// same angle, seen by the axes in different directions): one mode does
+    /// not explain the residual, two do, and the pulsed stage keeps its
+    /// chi-square while the other stays at its null.
+    #[test]
+    fn a_ring_of_two_modes_is_modelled_with_two() {
+        for pulsed in [0, 1] {
+            let (clean_spec, stages) =
+                two_stage_spectra(pulsed, false, 0.05, 1.0, (3, 0.8), 21, 0.0);
+            let top = clean_spec.max_order() as f64;
+            let clean =
+                stage_pulse_fit(&clean_spec, &stages, 1.0, top, RingSearch::Off).per_stage_chi2;
+            let (mut spec, _) = two_stage_spectra(pulsed, false, 0.05, 1.0, (3, 0.8), 21, 2.0);
+            let (k_r, zeta) = (650.0, 0.04);
+            let revs = spec.revolutions;
+            for (a, axis) in spec.bins.iter_mut().enumerate() {
+                let direction = [0.2, 0.9, -0.6][a % 3];
+                for k in 1..=spec.points_per_revolution / 2 - 1 {
+                    let kf = k as f64;
+                    let h_mode = Complex::new(0.0, 2.0 * zeta * k_r * kf)
+                        / Complex::new(k_r * k_r - kf * kf, 2.0 * zeta * k_r * kf);
+                    axis[k * revs] += h_mode * Complex::from_polar(2.0 * 30.0 * direction, -kf);
+                }
+            }
+            let fit = stage_pulse_fit(&spec, &stages, 1.0, top, RingSearch::Search);
+            let read = fit.ringing_mode_chi2.clone().expect("read");
+            let case = format!(
+                "pulsed {pulsed}: clean {clean:?}, read {read:?}, modes {:?} {:?}",
+                fit.ring_mode, fit.ring_second
+            );
+            let (first, second) = (
+                fit.ring_mode.expect("modelled"),
+                fit.ring_second.expect("two modes"),
+            );
+            let mut orders = [first.nu, second.nu];
+            orders.sort_by(f64::total_cmp);
+            assert!(
+                (orders[0] - 400.0).abs() < 2.0 && (orders[1] - 650.0).abs() < 3.0,
+                "{case}"
+            );
+            assert!(read[pulsed] > 0.85 * clean[pulsed], "{case}");
+            assert!(read[1 - pulsed] < 13.8, "{case}");
         }
     }
 
