@@ -345,28 +345,29 @@ pub fn demod_items(
     // average, is searched from each peak angle, and the stages read again
     // at the best search's strike (where the pulse is: the template's grid
     // angle is up to half a step off).
+    // (The plain fit's figures of a searched fit are the unsearched one's.)
+    let search = if stages.len() >= 2 {
+        RingSearch::Search
+    } else {
+        RingSearch::Off
+    };
     let mut fits: Vec<StageFit> = stages
         .iter()
-        .map(|st| stage_pulse_fit(spec, &stages, st.peak_angle_rad, top, RingSearch::Off))
+        .map(|st| stage_pulse_fit(spec, &stages, st.peak_angle_rad, top, search))
         .collect();
-    if stages.len() >= 2 {
-        let searched = stages
-            .iter()
-            .map(|st| stage_pulse_fit(spec, &stages, st.peak_angle_rad, top, RingSearch::Search))
-            .filter(|f| f.ring_mode.is_some())
-            .max_by(|a, b| a.ring_explained.total_cmp(&b.ring_explained));
-        if let Some(searched) = searched {
-            if let Some(mode) = searched.ring_mode {
-                fits.push(stage_pulse_fit(
-                    spec,
-                    &stages,
-                    mode.strike_rad,
-                    top,
-                    RingSearch::From(mode, searched.ring_second),
-                ));
-            }
-            fits.push(searched);
-        }
+    let strike = fits
+        .iter()
+        .filter(|f| f.ring_mode.is_some())
+        .max_by(|a, b| a.ring_explained.total_cmp(&b.ring_explained))
+        .and_then(|f| Some((f.ring_mode?, f.ring_second)));
+    if let Some((mode, second)) = strike {
+        fits.push(stage_pulse_fit(
+            spec,
+            &stages,
+            mode.strike_rad,
+            top,
+            RingSearch::From(mode, second),
+        ));
     }
     let excess = fits[..stages.len()]
         .iter()
@@ -826,7 +827,7 @@ fn ring_gain(
     mode: RingMode,
     basis: &mut Vec<[Complex<f64>; 2]>,
 ) -> f64 {
-    const MAX_AXES: usize = 8;
+    const MAX_AXES: usize = RING_SEARCH_MAX_AXES;
     let axes = rows.axes.min(MAX_AXES);
     ring_basis(rows.k, mode, basis);
     let mut g = [[0.0f64; 3]; MAX_AXES];
@@ -843,17 +844,24 @@ fn ring_gain(
             c[a][1] += (u1.conj() * x).re;
         }
     }
-    let mut gain = 0.0;
-    for a in 0..axes {
-        let [g00, g01, g11] = g[a];
-        let det = g00 * g11 - g01 * g01;
-        if det > 0.0 {
-            let [c0, c1] = c[a];
-            gain += (g11 * c0 * c0 - 2.0 * g01 * c0 * c1 + g00 * c1 * c1) / det;
-        }
-    }
-    gain
+    (0..axes).map(|a| explained_2x2(g[a], c[a])).sum()
 }
+
+/// `c^T G^-1 c` for the symmetric 2 x 2 Gram matrix `G = [[g0, g1], [g1,
+/// g2]]`: the chi-square two real amplitudes explain; 0 when `G` is
+/// singular (an axis the rows never read).
+fn explained_2x2([g00, g01, g11]: [f64; 3], [c0, c1]: [f64; 2]) -> f64 {
+    let det = g00 * g11 - g01 * g01;
+    if det > 0.0 {
+        (g11 * c0 * c0 - 2.0 * g01 * c0 * c1 + g00 * c1 * c1) / det
+    } else {
+        0.0
+    }
+}
+
+/// Axes the ring search reads (its per-axis sums live on the stack); the
+/// joint fit that the search feeds reads every axis.
+const RING_SEARCH_MAX_AXES: usize = 8;
 
 /// [`ring_gain`] at the strike angles `first + j step`, `j < n`, for one
 /// mode `(nu, s)`: the largest gain and its angle. The Gram matrices do not
@@ -868,7 +876,7 @@ fn ring_gain_scan(
     (first, step, n): (f64, f64, usize),
     basis: &mut Vec<[Complex<f64>; 2]>,
 ) -> (f64, f64) {
-    const MAX_AXES: usize = 8;
+    const MAX_AXES: usize = RING_SEARCH_MAX_AXES;
     let axes = rows.axes.min(MAX_AXES);
     // The unshifted basis (strike at 0).
     ring_basis(
@@ -925,15 +933,7 @@ fn ring_gain_scan(
             }
             *ph *= ro;
         }
-        let mut gain = 0.0;
-        for a in 0..axes {
-            let [g00, g01, g11] = g[a];
-            let det = g00 * g11 - g01 * g01;
-            if det > 0.0 {
-                let [c0, c1] = c[a];
-                gain += (g11 * c0 * c0 - 2.0 * g01 * c0 * c1 + g00 * c1 * c1) / det;
-            }
-        }
+        let gain: f64 = (0..axes).map(|a| explained_2x2(g[a], c[a])).sum();
         if gain > best.0 {
             best = (gain, first + j as f64 * step);
         }

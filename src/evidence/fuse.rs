@@ -255,24 +255,13 @@ fn named_by_direction(modulation: &[StageModulation], shaft: &str) -> Option<(Ve
     })
 }
 
-/// A demodulation item's excess with the ringing mode projected out, when
-/// its joint fit found one.
-fn ringing_mode_excess(e: &Evidence) -> Option<f64> {
+/// The backing value named `name` of an item: a demodulation item's excess
+/// with the ringing mode projected out ([`super::demod::RINGING_MODE_EXCESS`])
+/// or with the ring modelled ([`super::demod::RING_MODELLED_EXCESS`]), when
+/// its joint fit read one.
+fn backing_value(e: &Evidence, name: &str) -> Option<f64> {
     e.backing.iter().find_map(|b| match b {
-        super::Backing::Value { name, value } if name == super::demod::RINGING_MODE_EXCESS => {
-            Some(*value)
-        }
-        _ => None,
-    })
-}
-
-/// A demodulation item's excess with the ring modelled, when its joint fit
-/// modelled one.
-fn ring_modelled_excess(e: &Evidence) -> Option<f64> {
-    e.backing.iter().find_map(|b| match b {
-        super::Backing::Value { name, value } if name == super::demod::RING_MODELLED_EXCESS => {
-            Some(*value)
-        }
+        super::Backing::Value { name: n, value } if n == name => Some(*value),
         _ => None,
     })
 }
@@ -315,9 +304,9 @@ fn name_gears(
     // A modelled ring: the demodulation read around it decides (the ring
     // moves the sidebands' direction across the axes too).
     let ring_modelled = impacts
-        && evidence
-            .iter()
-            .any(|e| e.shaft == shaft && ring_modelled_excess(e).is_some());
+        && evidence.iter().any(|e| {
+            e.shaft == shaft && backing_value(e, super::demod::RING_MODELLED_EXCESS).is_some()
+        });
     if !ring_modelled {
         if let Some(named) = named_by_direction(modulation, shaft) {
             return named;
@@ -347,8 +336,8 @@ fn name_gears(
         // Where the envelope shows impacts, the demodulation's joint fit
         // with the ringing mode projected out (`demod` module docs).
         let excess = if impacts && e.kind == EvidenceKind::Demodulation {
-            ring_modelled_excess(e)
-                .or_else(|| ringing_mode_excess(e))
+            backing_value(e, super::demod::RING_MODELLED_EXCESS)
+                .or_else(|| backing_value(e, super::demod::RINGING_MODE_EXCESS))
                 .unwrap_or(e.excess_sd)
         } else {
             e.excess_sd
